@@ -10,7 +10,7 @@ mod rcal;
 mod tree;
 
 pub use rcal::{AnyLearner, LearnerKind, Rcal, RcalParams};
-pub use tree::{TreeClassifier, TreeParams};
+pub use tree::{TreeClassifier, TreeClassifierParams};
 
 use std::fmt::Debug;
 use std::path::Path;

@@ -20,8 +20,8 @@ use crate::boosting::{BoostParams, Booster, MarginKind, Observer, PowerDecay, Re
 use crate::data::Demonstrations;
 use crate::error::{Error, Result};
 use crate::learners::{
-    ClassificationTree, Criterion, LinearLeastSquares, RegressionTree, Stump, TabularLearner,
-    WeakLearner,
+    ActionEncoding, ClassificationTree, Criterion, LinearLeastSquares, RegressionTree, Stump,
+    TabularLearner, TreeParams, WeakLearner,
 };
 use crate::params::{ParamError, ParamGuard};
 
@@ -72,6 +72,19 @@ pub enum AnyLearner {
     Tabular(TabularLearner),
 }
 
+impl AnyLearner {
+    /// Whether the learner is a classifier (the booster projects on signs).
+    pub fn is_classifier(&self) -> bool {
+        match self {
+            AnyLearner::Tree(l) => l.is_classifier(),
+            AnyLearner::Stump(l) => l.is_classifier(),
+            AnyLearner::RegressionTree(l) => l.is_classifier(),
+            AnyLearner::Linear(l) => l.is_classifier(),
+            AnyLearner::Tabular(l) => l.is_classifier(),
+        }
+    }
+}
+
 /// The parameters of [`Rcal`], flat so that each is set and swept by its name.
 ///
 /// | name | default | meaning |
@@ -86,7 +99,10 @@ pub enum AnyLearner {
 /// | `max_depth` | `null`: no cap | trees: the maximum depth, `>= 1` |
 /// | `min_samples_split` | `null`: 10 | trees: the fewest rows (by count) of a node that splits |
 /// | `min_samples_leaf` | `null`: 1 | trees, stumps: the fewest rows of a leaf |
+/// | `min_weight_fraction_leaf` | `null`: 0 | trees, stumps: the smallest fraction of the round's total row weight a leaf holds, in `[0, 0.5]` |
 /// | `criterion` | `null`: gini (squared error for the regression tree) | trees, stumps: `"gini"`, `"entropy"`, `"squared_error"` |
+/// | `action_encoding` | `null`: `"categorical"` | trees, stumps: `"categorical"`, `"onehot"`, `"ordinal"` |
+/// | `merge_points` | `null`: `false` | classifiers (tree, stump): `false` trains on the paper's `D_C`, one row per point mass; `true` merges coincident masses into one row |
 /// | `ridge` | `null`: `1e-3` | linear: the ridge penalty, `> 0` |
 ///
 /// The learner options default to `null`, meaning the learner's own default (listed above, and
@@ -120,6 +136,13 @@ pub struct RcalParams {
     pub min_samples_leaf: Option<usize>,
     /// Trees and stumps: the split criterion (`None`: the learner's default).
     pub criterion: Option<Criterion>,
+    /// Trees and stumps: the smallest fraction of the total row weight of a leaf (`None`: 0).
+    pub min_weight_fraction_leaf: Option<f64>,
+    /// Trees and stumps: how the action enters the tree (`None`: categorical).
+    pub action_encoding: Option<ActionEncoding>,
+    /// Classifiers: merge coincident point masses into one row (`None`: `false`, the paper's
+    /// literal `D_C`). Regressors always fit the merged cells (see [`crate::boosting`]).
+    pub merge_points: Option<bool>,
     /// Linear: the ridge penalty (`None`: the learner's default).
     pub ridge: Option<f64>,
 }
@@ -141,6 +164,9 @@ impl Default for RcalParams {
             min_samples_split: None,
             min_samples_leaf: None,
             criterion: None,
+            min_weight_fraction_leaf: None,
+            action_encoding: None,
+            merge_points: None,
             ridge: None,
         }
     }
@@ -152,7 +178,32 @@ impl RcalParams {
             lambda: self.lambda,
             rounds: self.rounds,
             gamma: self.gamma,
+            merge_points: self.merge_points.unwrap_or(false),
         }
+    }
+
+    /// `defaults` with the tree options that are set.
+    fn tree_params(&self, defaults: TreeParams) -> TreeParams {
+        let mut t = defaults;
+        if self.max_depth.is_some() {
+            t.max_depth = self.max_depth;
+        }
+        if let Some(n) = self.min_samples_split {
+            t.min_samples_split = n;
+        }
+        if let Some(n) = self.min_samples_leaf {
+            t.min_samples_leaf = n;
+        }
+        if let Some(f) = self.min_weight_fraction_leaf {
+            t.min_weight_fraction_leaf = f;
+        }
+        if let Some(c) = self.criterion {
+            t.criterion = c;
+        }
+        if let Some(e) = self.action_encoding {
+            t.action_encoding = e;
+        }
+        t
     }
 }
 
@@ -170,34 +221,14 @@ impl RcalParams {
         };
         let learner = match kind {
             LearnerKind::Tree => {
-                let mut t = ClassificationTree::default().with_max_depth(self.max_depth);
-                if let Some(n) = self.min_samples_split {
-                    t = t.with_min_samples_split(n);
-                }
-                if let Some(n) = self.min_samples_leaf {
-                    t = t.with_min_samples_leaf(n);
-                }
-                if let Some(c) = self.criterion {
-                    t = t.with_criterion(c);
-                }
+                let t = ClassificationTree::default();
+                let t = t.with_params(self.tree_params(t.params));
                 t.check()?;
                 AnyLearner::Tree(t)
             }
             LearnerKind::RegressionTree => {
-                let mut t = RegressionTree::default().with_max_depth(self.max_depth);
-                if let Some(n) = self.min_samples_split {
-                    t = t.with_min_samples_split(n);
-                }
-                if let Some(n) = self.min_samples_leaf {
-                    t = t.with_min_samples_leaf(n);
-                }
-                if let Some(c) = self.criterion.filter(|&c| c != Criterion::SquaredError) {
-                    return Err(ParamError::new(
-                        "criterion",
-                        c,
-                        "the regression tree splits by squared error only",
-                    ));
-                }
+                let t = RegressionTree::default();
+                let t = t.with_params(self.tree_params(t.params));
                 t.check()?;
                 AnyLearner::RegressionTree(t)
             }
@@ -208,13 +239,8 @@ impl RcalParams {
                 if let Some(n) = self.min_samples_split {
                     return refuse("min_samples_split", n.to_string());
                 }
-                let mut t = Stump::default();
-                if let Some(n) = self.min_samples_leaf {
-                    t = t.with_min_samples_leaf(n);
-                }
-                if let Some(c) = self.criterion {
-                    t = t.with_criterion(c);
-                }
+                let t = Stump::default();
+                let t = t.with_params(self.tree_params(t.params));
                 t.check()?;
                 AnyLearner::Stump(t)
             }
@@ -231,6 +257,15 @@ impl RcalParams {
                 if let Some(c) = self.criterion {
                     return refuse("criterion", c.to_string());
                 }
+                if let Some(f) = self.min_weight_fraction_leaf {
+                    return refuse("min_weight_fraction_leaf", f.to_string());
+                }
+                if let Some(e) = self.action_encoding {
+                    return refuse("action_encoding", e.to_string());
+                }
+                if let Some(m) = self.merge_points {
+                    return refuse("merge_points", m.to_string());
+                }
                 if kind == LearnerKind::Tabular {
                     AnyLearner::Tabular(TabularLearner::regressor())
                 } else {
@@ -246,6 +281,18 @@ impl RcalParams {
         if let Some(r) = self.ridge {
             return refuse("ridge", r.to_string());
         }
+        if let Some(m) = self.merge_points
+            && !learner.is_classifier()
+        {
+            return Err(ParamError::new(
+                "merge_points",
+                m,
+                format!(
+                    "applies to classifiers only (learner `{}` here is a regressor, which always fits the merged cells)",
+                    kind.name()
+                ),
+            ));
+        }
         Ok(learner)
     }
 
@@ -253,25 +300,30 @@ impl RcalParams {
     /// uses (what [`Apprentice::parameters`] reports).
     pub fn resolved(&self) -> Result<RcalParams, ParamError> {
         let mut p = self.clone();
-        match self.weak_learner()? {
-            AnyLearner::Tree(t) => {
+        let learner = self.weak_learner()?;
+        let mut trees = |t: &TreeParams| {
+            p.min_samples_leaf = Some(t.min_samples_leaf);
+            p.min_weight_fraction_leaf = Some(t.min_weight_fraction_leaf);
+            p.criterion = Some(t.criterion);
+            p.action_encoding = Some(t.action_encoding);
+        };
+        match &learner {
+            AnyLearner::Tree(t) => trees(&t.params),
+            AnyLearner::RegressionTree(t) => trees(&t.params),
+            AnyLearner::Stump(t) => trees(&t.params),
+            AnyLearner::Linear(_) | AnyLearner::Tabular(_) => {}
+        }
+        match &learner {
+            AnyLearner::Tree(ClassificationTree { params: t })
+            | AnyLearner::RegressionTree(RegressionTree { params: t }) => {
                 p.max_depth = t.max_depth;
                 p.min_samples_split = Some(t.min_samples_split);
-                p.min_samples_leaf = Some(t.min_samples_leaf);
-                p.criterion = Some(t.criterion);
-            }
-            AnyLearner::RegressionTree(t) => {
-                p.max_depth = t.growth.max_depth;
-                p.min_samples_split = Some(t.growth.min_samples_split);
-                p.min_samples_leaf = Some(t.growth.min_samples_leaf);
-                p.criterion = Some(Criterion::SquaredError);
-            }
-            AnyLearner::Stump(t) => {
-                p.min_samples_leaf = Some(t.min_samples_leaf);
-                p.criterion = Some(t.criterion);
             }
             AnyLearner::Linear(t) => p.ridge = Some(t.ridge),
-            AnyLearner::Tabular(_) => {}
+            AnyLearner::Stump(_) | AnyLearner::Tabular(_) => {}
+        }
+        if learner.is_classifier() {
+            p.merge_points = Some(self.merge_points.unwrap_or(false));
         }
         Ok(p)
     }
@@ -574,6 +626,32 @@ mod tests {
         assert_eq!(p["min_samples_leaf"], json!(1));
         assert_eq!(p["criterion"], json!("gini"));
         assert_eq!(p["ridge"], json!(null));
+        assert_eq!(p["min_weight_fraction_leaf"], json!(0.0));
+        assert_eq!(p["action_encoding"], json!("categorical"));
+        assert_eq!(p["merge_points"], json!(false));
+        // merge_points applies to classifiers only; the tree options to trees only
+        assert!(
+            err(json!({"learner": "regression-tree", "merge_points": true}))
+                .contains("`merge_points` = true: applies to classifiers only")
+        );
+        assert!(err(json!({"learner": "linear", "action_encoding": "onehot"})).contains("linear"));
+        assert!(err(json!({"min_weight_fraction_leaf": 0.7})).contains("[0, 0.5]"));
+        assert!(err(json!({"action_encoding": "binary"})).contains("`action_encoding`"));
+        let p = build(
+            "rcal",
+            &obj(json!({"learner": "stump", "action_encoding": "ordinal"})),
+        )
+        .unwrap()
+        .parameters();
+        assert_eq!(
+            (&p["action_encoding"], &p["merge_points"], &p["max_depth"]),
+            (&json!("ordinal"), &json!(false), &json!(null))
+        );
+        let p = build("rcal", &obj(json!({"learner": "regression-tree"})))
+            .unwrap()
+            .parameters();
+        assert_eq!(p["merge_points"], json!(null));
+        assert_eq!(p["criterion"], json!("squared_error"));
         let p = build("rcal", &obj(json!({"learner": "linear"})))
             .unwrap()
             .parameters();

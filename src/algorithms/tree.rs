@@ -1,7 +1,8 @@
 //! The plain classification-tree baseline: one multi-class CART tree of the expert's actions.
 //!
-//! Fits [`MultiClassTree`] on `D_E` (inputs: the state's features; label: the expert's action),
-//! ignoring `D_P`'s extra transitions; the learned policy is the leaf's majority action (ties to
+//! Fits [`MultiClassTree`] on `D_E` (inputs: the state's features; label: the expert's action;
+//! one row per transition, so its count-based stopping rules count repeated visits as the
+//! booster's literal `D_C` does), ignoring `D_P`'s extra transitions; the learned policy is the leaf's majority action (ties to
 //! the lowest action). The paper's "standard classification tree" on the Garnets.
 //!
 //! ## References
@@ -12,58 +13,73 @@
 
 use ndarray::Array2;
 use rand::RngCore;
-use serde::{Deserialize, Serialize};
+use serde::de::Error as _;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use serde_json::Value;
 
 use super::{Apprentice, FittedModel, Task, parse_params};
 use crate::data::Demonstrations;
 use crate::error::Result;
-use crate::learners::{Criterion, MultiClassTree};
+use crate::learners::{MultiClassTree, TreeParams};
 use crate::params::{ParamError, ParamGuard};
 
-/// The parameters of [`TreeClassifier`] (those of [`MultiClassTree`]).
+/// The parameters of [`TreeClassifier`]: the shared tree options ([`TreeParams`], but for
+/// `action_encoding`: the baseline has no action input) and `merge_points`.
 ///
 /// | name | default | meaning |
 /// |---|---|---|
 /// | `max_depth` | `null`: no cap | the maximum depth, `>= 1` |
 /// | `min_samples_split` | 10 | the fewest rows (by count) of a node that splits, `>= 2` |
 /// | `min_samples_leaf` | 1 | the fewest rows of a leaf, `>= 1` |
+/// | `min_weight_fraction_leaf` | 0 | the smallest fraction of the total weight a leaf holds, in `[0, 0.5]` |
 /// | `criterion` | `"gini"` | `"gini"` or `"entropy"` |
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct TreeParams {
-    /// The maximum depth (`None`: no cap). Default `None`.
-    pub max_depth: Option<usize>,
-    /// The fewest rows a node needs to be split. Default 10.
-    pub min_samples_split: usize,
-    /// The fewest rows of a leaf. Default 1.
-    pub min_samples_leaf: usize,
-    /// The split criterion. Default gini.
-    pub criterion: Criterion,
+/// | `merge_points` | `false` | `false`: one row per transition of `D_E` (repeated visits counted, as the booster's `D_C` counts them); `true`: one row per distinct `(state, action)`, weighted by its count |
+///
+/// Saved and read as one flat object; unknown names (`action_encoding` among them) are refused.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TreeClassifierParams {
+    /// The tree's options (`action_encoding` stays categorical).
+    pub tree: TreeParams,
+    /// Merge repeated `(state, action)` rows into one weighted row. Default `false`.
+    pub merge_points: bool,
 }
 
-impl Default for TreeParams {
-    fn default() -> Self {
-        let t = MultiClassTree::default();
-        TreeParams {
-            max_depth: t.max_depth,
-            min_samples_split: t.min_samples_split,
-            min_samples_leaf: t.min_samples_leaf,
-            criterion: t.criterion,
+impl Serialize for TreeClassifierParams {
+    fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let mut map = match serde_json::to_value(self.tree).map_err(serde::ser::Error::custom)? {
+            Value::Object(m) => m,
+            _ => unreachable!("the tree options are an object"),
+        };
+        map.remove("action_encoding");
+        map.insert("merge_points".into(), Value::Bool(self.merge_points));
+        map.serialize(s)
+    }
+}
+
+impl<'de> Deserialize<'de> for TreeClassifierParams {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        let mut map = serde_json::Map::<String, Value>::deserialize(d)?;
+        if map.contains_key("action_encoding") {
+            return Err(D::Error::custom(
+                "unknown field `action_encoding` (the tree baseline has no action input)",
+            ));
         }
+        let merge_points = match map.remove("merge_points") {
+            None => false,
+            Some(v) => bool::deserialize(v).map_err(D::Error::custom)?,
+        };
+        let tree = TreeParams::deserialize(Value::Object(map)).map_err(D::Error::custom)?;
+        Ok(TreeClassifierParams { tree, merge_points })
     }
 }
 
-impl TreeParams {
+impl TreeClassifierParams {
     fn tree(&self) -> MultiClassTree {
-        MultiClassTree::default()
-            .with_max_depth(self.max_depth)
-            .with_min_samples_split(self.min_samples_split)
-            .with_min_samples_leaf(self.min_samples_leaf)
-            .with_criterion(self.criterion)
+        MultiClassTree::default().with_params(self.tree)
     }
 }
 
-impl ParamGuard for TreeParams {
+impl ParamGuard for TreeClassifierParams {
     fn check(&self) -> Result<(), ParamError> {
         self.tree().check()
     }
@@ -74,24 +90,24 @@ impl ParamGuard for TreeParams {
 /// Deterministic: the run's random stream is not used.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TreeClassifier {
-    params: TreeParams,
+    params: TreeClassifierParams,
 }
 
 impl TreeClassifier {
     /// The baseline with these parameters.
-    pub fn new(params: TreeParams) -> Self {
+    pub fn new(params: TreeClassifierParams) -> Self {
         TreeClassifier { params }
     }
 
-    /// The baseline from `overrides` of [`TreeParams`].
+    /// The baseline from `overrides` of [`TreeClassifierParams`].
     pub fn from_overrides(overrides: &serde_json::Map<String, serde_json::Value>) -> Result<Self> {
-        let params: TreeParams = parse_params("tree", overrides)?;
+        let params: TreeClassifierParams = parse_params("tree", overrides)?;
         params.check()?;
         Ok(TreeClassifier { params })
     }
 
     /// The parameters.
-    pub fn params(&self) -> &TreeParams {
+    pub fn params(&self) -> &TreeClassifierParams {
         &self.params
     }
 }
@@ -113,16 +129,17 @@ impl Apprentice for TreeClassifier {
     ) -> Result<FittedModel> {
         self.params.check()?;
         demos.validate(task.num_states(), task.num_actions())?;
-        let expert = demos.expert();
+        let (pairs, weights) = expert_rows(demos, self.params.merge_points);
         let all = task.features();
-        let features = Array2::from_shape_fn((expert.len(), all.ncols()), |(i, k)| {
-            all[[expert[i].state, k]]
-        });
-        let labels: Vec<usize> = expert.iter().map(|t| t.action).collect();
-        let model = self
-            .params
-            .tree()
-            .fit(features.view(), &labels, task.num_actions(), None)?;
+        let features =
+            Array2::from_shape_fn((pairs.len(), all.ncols()), |(i, k)| all[[pairs[i].0, k]]);
+        let labels: Vec<usize> = pairs.iter().map(|p| p.1).collect();
+        let model = self.params.tree().fit(
+            features.view(),
+            &labels,
+            task.num_actions(),
+            weights.as_deref(),
+        )?;
         Ok(FittedModel::new(
             "tree",
             self.parameters(),
@@ -130,6 +147,26 @@ impl Apprentice for TreeClassifier {
             Box::new(model),
         ))
     }
+}
+
+/// The `(state, action)` rows of `D_E`: one per transition (no weights), or with `merge`, one
+/// per distinct pair in order of first appearance, weighted by its count.
+fn expert_rows(demos: &Demonstrations, merge: bool) -> (Vec<(usize, usize)>, Option<Vec<f64>>) {
+    let pairs = demos.expert().iter().map(|t| (t.state, t.action));
+    if !merge {
+        return (pairs.collect(), None);
+    }
+    let mut index = std::collections::HashMap::new();
+    let (mut rows, mut weights) = (Vec::new(), Vec::new());
+    for p in pairs {
+        let i = *index.entry(p).or_insert_with(|| {
+            rows.push(p);
+            weights.push(0.0);
+            rows.len() - 1
+        });
+        weights[i] += 1.0;
+    }
+    (rows, Some(weights))
 }
 
 #[cfg(test)]
@@ -182,5 +219,55 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("`min_samples_split` = 1"), "{e}");
+    }
+
+    #[test]
+    fn merged_rows_count_once_and_stop_the_tree_earlier() {
+        // 2 states on a line; D_E: state 0 with action 1 three times, state 1 with action 0 once.
+        // min_samples_split = 4: one row per transition is 4 rows, so the root splits and each
+        // state gets its own action; merged, the 2 weighted rows (3 and 1) cannot split and the
+        // single leaf gives the heavier action 1 everywhere.
+        let mut b = SparseMdpBuilder::new(2, 2, 0.9, Duplicates::Reject).unwrap();
+        for _ in 0..4 {
+            b.push(0.0, &[(0, 1.0)]).unwrap();
+        }
+        let mdp = b.finish(None).unwrap();
+        let task = Task::new(&mdp);
+        let t = |state: usize, action: usize| Transition {
+            trajectory: 0,
+            step: 0,
+            state,
+            action,
+            next_state: 0,
+        };
+        let demos = Demonstrations::new(vec![t(0, 1), t(0, 1), t(0, 1), t(1, 0)], vec![]).unwrap();
+        let fit = |merge: bool| {
+            let a = build(
+                "tree",
+                &json!({"min_samples_split": 4, "merge_points": merge})
+                    .as_object()
+                    .unwrap()
+                    .clone(),
+            )
+            .unwrap();
+            assert_eq!(a.parameters()["merge_points"], json!(merge));
+            let m = a.fit(&task, &demos, &mut crate::rng::seeded(0)).unwrap();
+            m.policy(&task).unwrap().actions().to_vec()
+        };
+        assert_eq!(fit(false), vec![1, 0]);
+        assert_eq!(fit(true), vec![1, 1]);
+        let (rows, weights) = expert_rows(&demos, true);
+        assert_eq!(rows, vec![(0, 1), (1, 0)]);
+        assert_eq!(weights, Some(vec![3.0, 1.0]));
+        // the baseline has no action input
+        let e = build(
+            "tree",
+            &json!({"action_encoding": "onehot"})
+                .as_object()
+                .unwrap()
+                .clone(),
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("action_encoding"), "{e}");
     }
 }

@@ -22,15 +22,23 @@
 //! MDP's. Boosted classification (Ratliff et al.) is the same booster with `lambda = 0`.
 //!
 //! ## The projection
-//! The merged point masses (coincident masses added into one `(state, action)` cell with their
-//! net signed weight `g`; cells whose masses cancel are dropped) become the learner's rows, with
-//! the state's features and the action as inputs. Every row is scaled by `N_E`, so the rows are
-//! exactly the paper's training set `D_C` (weights `w_E = 1`, `w_P = lambda N_E / N_P`):
+//! The subgradient's point masses become the learner's rows, with the state's features and the
+//! action as inputs, every weight scaled by `N_E` (so `w_E = 1`, `w_P = lambda N_E / N_P`, as in
+//! the paper):
 //!
-//! - a **classifier** ([`WeakLearner::is_classifier`]) gets target `sgn(g)` and weight
-//!   `N_E |g|`, and returns `k` in `{-1, +1}`: the paper's choice, maximising `<k, g>` over the
-//!   class;
-//! - a **regressor** gets target `N_E g` and weight 1: an (unweighted) least-squares fit of the
+//! - a **classifier** ([`WeakLearner::is_classifier`]) gets, by default (`merge_points = false`),
+//!   the paper's training set `D_C` literally: **one row per point mass** of the table in
+//!   `algorithms.md` (two per expert transition, two per `D_P` transition whose `sgn(R_hat_j)` is
+//!   not 0), with target the sign of the mass and weight `N_E |mass|`, in the order the masses
+//!   are added (expert transitions, then `D_P`). Repeated visits are separate rows, so a tree's
+//!   count-based stopping rule (`min_samples_split = 10`) counts them as the paper's does. With
+//!   `merge_points = true` the masses that fall on one `(state, action)` cell are merged into one
+//!   row of net signed weight `g` (target `sgn(g)`, weight `N_E |g|`; cells whose masses cancel
+//!   are dropped): the same `<k, g>` for every `k`, but far fewer rows. Either way `k` is in
+//!   `{-1, +1}`: the paper's choice, maximising `<k, g>` over the class;
+//! - a **regressor** always gets the merged cells (`merge_points` does not apply: one row per
+//!   mass would divide each cell's value by its number of masses), target `N_E g` and weight 1:
+//!   an (unweighted) least-squares fit of the
 //!   subgradient's values at the data points, the `L2` projection. The factor `N_E` makes a step
 //!   mean the same as with a classifier: a cell holding one expert mass (`g = +-1/N_E`) has
 //!   target `+-1`, the value a classifier would give it, so the same `xi_i` moves `q` there by
@@ -130,6 +138,7 @@ pub enum BoostError {
 /// | `lambda` | 0.1 | finite, `>= 0` (0: boosted classification) |
 /// | `rounds` | 30 | `>= 1` |
 /// | `gamma` | `None`: the MDP's discount | `[0, 1)` |
+/// | `merge_points` | `false`: the paper's `D_C`, one row per point mass | classifiers only (see [the projection](self#the-projection)) |
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BoostParams {
@@ -139,6 +148,9 @@ pub struct BoostParams {
     pub rounds: usize,
     /// The discount of the empirical rewards; `None` (the default) takes the MDP's.
     pub gamma: Option<f64>,
+    /// A classifier's rows: `false` (default) one per point mass (the paper's literal `D_C`),
+    /// `true` one per `(state, action)` cell with the masses' net weight.
+    pub merge_points: bool,
 }
 
 impl Default for BoostParams {
@@ -147,6 +159,7 @@ impl Default for BoostParams {
             lambda: 0.1,
             rounds: 30,
             gamma: None,
+            merge_points: false,
         }
     }
 }
@@ -169,7 +182,8 @@ pub struct Round<'a> {
     pub round: usize,
     /// Its step `xi_i`.
     pub step: f64,
-    /// The number of training rows the weak learner got (non-zero merged cells).
+    /// The number of training rows the weak learner got (point masses, or non-zero merged
+    /// cells with `merge_points`).
     pub rows: usize,
     /// The objective at `q_{i+1}`.
     pub stats: Stats,
@@ -285,6 +299,13 @@ where
         self
     }
 
+    /// Merge coincident point masses into one row (`true`), or train a classifier on one row per
+    /// point mass, the paper's `D_C` (`false`, the default).
+    pub fn merge_points(mut self, merge: bool) -> Self {
+        self.params.merge_points = merge;
+        self
+    }
+
     /// Replace the margin.
     pub fn with_margin<M2: Margin>(self, margin: M2) -> Booster<L, M2, R, S> {
         Booster {
@@ -359,9 +380,15 @@ where
         let (np, na, dim) = (points.len(), task.num_actions(), task.feature_dim());
         let ne = objective.num_expert() as f64;
         let classifier = self.learner.is_classifier();
+        // The paper's D_C: one row per point mass (classifiers, unless merging is asked for).
+        let literal = classifier && !self.params.merge_points;
 
         let mut q = vec![0.0; np * na];
-        let mut grad = Subgradient::new(np, na);
+        let mut grad = if literal {
+            Subgradient::recording(np, na)
+        } else {
+            Subgradient::new(np, na)
+        };
         let stats = objective.evaluate(&q, Some(&mut grad))?;
         observer.start(&stats);
 
@@ -378,20 +405,31 @@ where
             actions.clear();
             targets.clear();
             weights.clear();
-            for (p, a, g) in grad.rows() {
-                features.extend_from_slice(points.features(p));
-                actions.push(a);
-                if classifier {
-                    targets.push(sign(g));
-                    weights.push(ne * g.abs());
-                } else {
-                    targets.push(ne * g);
-                    weights.push(1.0);
-                }
-            }
-            if actions.is_empty() {
+            // A stationary point (the net subgradient vanishes at every cell) stops the run in
+            // either mode.
+            if grad.rows().next().is_none() {
                 observer.stationary(round);
                 break;
+            }
+            if literal {
+                for (p, a, g) in grad.masses() {
+                    features.extend_from_slice(points.features(p));
+                    actions.push(a);
+                    targets.push(sign(g));
+                    weights.push(ne * g.abs());
+                }
+            } else {
+                for (p, a, g) in grad.rows() {
+                    features.extend_from_slice(points.features(p));
+                    actions.push(a);
+                    if classifier {
+                        targets.push(sign(g));
+                        weights.push(ne * g.abs());
+                    } else {
+                        targets.push(ne * g);
+                        weights.push(1.0);
+                    }
+                }
             }
             let rows = Rows {
                 features: ArrayView2::from_shape((actions.len(), dim), &features)

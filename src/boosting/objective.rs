@@ -134,11 +134,16 @@ impl<'a> PointScores<'a> {
 /// is linear in the values there). A cell is a training row when its net weight is not zero; a
 /// weight within `1e-12` of the cell's total absolute mass counts as zero, so that masses that
 /// cancel up to rounding (the `D_E` transitions repeated in `D_P`) leave no row behind.
+///
+/// Made with [`Subgradient::recording`], it also keeps every point mass as it was added, in
+/// order ([`masses`](Subgradient::masses)): the rows of the paper's literal training set `D_C`.
 #[derive(Debug, Clone)]
 pub struct Subgradient {
     net: Vec<f64>,
     mass: Vec<f64>,
     num_actions: usize,
+    /// Every `(cell, weight)` added, when recording.
+    log: Option<Vec<(usize, f64)>>,
 }
 
 /// Relative size under which a cell's net weight counts as zero.
@@ -151,19 +156,49 @@ impl Subgradient {
             net: vec![0.0; num_points * num_actions],
             mass: vec![0.0; num_points * num_actions],
             num_actions,
+            log: None,
         }
     }
 
-    /// Set every weight to zero.
+    /// An empty subgradient that also records each point mass (see
+    /// [`masses`](Self::masses)).
+    pub fn recording(num_points: usize, num_actions: usize) -> Self {
+        Subgradient {
+            log: Some(Vec::new()),
+            ..Subgradient::new(num_points, num_actions)
+        }
+    }
+
+    /// Set every weight to zero (and forget the recorded masses).
     pub fn clear(&mut self) {
         self.net.fill(0.0);
         self.mass.fill(0.0);
+        if let Some(log) = &mut self.log {
+            log.clear();
+        }
     }
 
     #[inline]
     pub(super) fn add_cell(&mut self, cell: usize, weight: f64) {
         self.net[cell] += weight;
         self.mass[cell] += weight.abs();
+        if let Some(log) = &mut self.log
+            && weight != 0.0
+        {
+            log.push((cell, weight));
+        }
+    }
+
+    /// The point masses added since the last [`clear`](Self::clear), one per mass of the
+    /// paper's table (`algorithms.md`), in the order they were added, as `(point, action,
+    /// signed weight)`; masses of weight 0 (`sgn(R_hat_j) = 0`, or `lambda = 0`) are left out.
+    /// Empty unless made with [`recording`](Self::recording).
+    pub fn masses(&self) -> impl Iterator<Item = (usize, usize, f64)> + '_ {
+        let na = self.num_actions;
+        self.log
+            .iter()
+            .flatten()
+            .map(move |&(c, w)| (c / na, c % na, w))
     }
 
     /// The net weight of `(point, action)` (0 for a cancelled cell).

@@ -7,7 +7,7 @@ use rand::Rng;
 
 use super::*;
 use crate::data::Transition;
-use crate::learners::{TabularLearner, TabularModel};
+use crate::learners::{ClassificationTree, TabularLearner, TabularModel};
 use crate::mdp::{Duplicates, SparseMdp, SparseMdpBuilder};
 use crate::rng::seeded;
 
@@ -217,18 +217,20 @@ fn small_problem() -> (SparseMdp, Demonstrations) {
 fn rows_carry_the_papers_weights_for_classifiers_and_regressors() {
     let (mdp, demos) = small_problem();
     let task = Task::new(&mdp);
-    // N_E = 4: the masses +-1/2 (s0) and +-1/4 (s1, s2) of round 0 scale to +-2 and +-1.
-    for classifier in [true, false] {
+    // N_E = 4: the masses +-1/2 (s0, visited twice) and +-1/4 (s1, s2) of round 0 scale to +-2
+    // and +-1 when merged; the literal D_C has one row of weight 1 per mass instead.
+    for (classifier, merge) in [(true, false), (true, true), (false, false)] {
         let booster = Booster::new(Recorder {
             inner: TabularLearner { classifier },
             ..Default::default()
         })
-        .rounds(1);
+        .rounds(1)
+        .merge_points(merge);
         booster.fit(&task, &demos).unwrap();
         let rows = booster.learner.rows.lock().unwrap()[0].clone();
         let mut got: Vec<_> = rows.iter().map(|(f, a, t, w)| (f[0], *a, *t, *w)).collect();
         got.sort_by(|x, y| x.partial_cmp(y).unwrap());
-        let expected: Vec<(f64, usize, f64)> = vec![
+        let merged: Vec<(f64, usize, f64)> = vec![
             (0.0, 0, 2.0),
             (0.0, 1, -2.0),
             (1.0, 0, -1.0),
@@ -236,17 +238,29 @@ fn rows_carry_the_papers_weights_for_classifiers_and_regressors() {
             (2.0, 0, 1.0),
             (2.0, 2, -1.0),
         ];
-        let expected: Vec<_> = expected
-            .into_iter()
-            .map(|(f, a, g)| {
-                if classifier {
-                    (f, a, g.signum(), g.abs())
-                } else {
-                    (f, a, g, 1.0)
-                }
-            })
-            .collect();
-        assert_eq!(got, expected, "classifier = {classifier}");
+        let expected: Vec<_> = if classifier && !merge {
+            // each merged cell of weight g is |g| rows of weight 1 (one per expert transition)
+            let mut rows: Vec<_> = merged
+                .into_iter()
+                .flat_map(|(f, a, g)| {
+                    std::iter::repeat_n((f, a, g.signum(), 1.0), g.abs() as usize)
+                })
+                .collect();
+            rows.sort_by(|x, y| x.partial_cmp(y).unwrap());
+            rows
+        } else {
+            merged
+                .into_iter()
+                .map(|(f, a, g)| {
+                    if classifier {
+                        (f, a, g.signum(), g.abs())
+                    } else {
+                        (f, a, g, 1.0)
+                    }
+                })
+                .collect()
+        };
+        assert_eq!(got, expected, "classifier = {classifier}, merge = {merge}");
     }
 }
 
@@ -460,4 +474,137 @@ fn tree_models_score_all_actions_in_one_descent_like_one_by_one() {
             }
         }
     }
+}
+
+/// Records the rows of each round and the number of leaves of the tree fitted on them.
+#[derive(Debug, Default)]
+struct TreeRecorder {
+    inner: ClassificationTree,
+    rounds: Mutex<Vec<(Vec<RecordedRow>, usize)>>,
+}
+
+impl WeakLearner for TreeRecorder {
+    type Model = crate::learners::ClassificationTreeModel;
+    fn is_classifier(&self) -> bool {
+        true
+    }
+    fn fit(&self, rows: &Rows<'_>) -> Result<Self::Model, LearnerError> {
+        let r = (0..rows.len())
+            .map(|i| {
+                (
+                    rows.features.row(i).to_vec(),
+                    rows.actions[i],
+                    rows.targets[i],
+                    rows.weights[i],
+                )
+            })
+            .collect();
+        let model = self.inner.fit(rows)?;
+        self.rounds
+            .lock()
+            .unwrap()
+            .push((r, model.tree().num_leaves()));
+        Ok(model)
+    }
+}
+
+/// Keeps `q` at the data points after each round.
+#[derive(Default)]
+struct AllScores(Vec<Vec<(usize, Vec<f64>)>>);
+
+impl Observer for AllScores {
+    fn round(&mut self, r: &Round<'_>) {
+        let pts = r.scores.points();
+        self.0.push(
+            (0..pts.len())
+                .map(|p| (pts.state(p), r.scores.point(p).to_vec()))
+                .collect(),
+        );
+    }
+}
+
+#[test]
+fn the_literal_training_set_has_one_row_per_point_mass() {
+    // A chain of 4 states (features = index), 2 actions; the expert visits state 0 five times
+    // (action 1) and state 1 five times (action 0): N_E = 10, D_P = D_E.
+    let mut b = SparseMdpBuilder::new(4, 2, 0.9, Duplicates::Reject).unwrap();
+    for s in 0..4usize {
+        b.push(0.0, &[(s.saturating_sub(1), 1.0)]).unwrap();
+        b.push(0.0, &[((s + 1).min(3), 1.0)]).unwrap();
+    }
+    let mdp = b.finish(None).unwrap();
+    let task = Task::new(&mdp);
+    let mut expert = Vec::new();
+    for k in 0..5 {
+        expert.push(t(k, 0, 0, 1, 1));
+        expert.push(t(k, 1, 1, 0, 0));
+    }
+    let demos = Demonstrations::new(expert.clone(), vec![]).unwrap();
+    let fit = |merge: bool| {
+        let booster = Booster::new(TreeRecorder::default())
+            .rounds(2)
+            .merge_points(merge);
+        let mut scores = AllScores::default();
+        booster.fit_observed(&task, &demos, &mut scores).unwrap();
+        let rounds = booster.learner.rounds.into_inner().unwrap();
+        (rounds, scores.0)
+    };
+
+    // Round 0 (q_0 = 0, the regulariser adds nothing): two masses per expert transition,
+    // +1/N_E at (s, a*) and -1/N_E at (s, a_E), a* the lowest other action; scaled by N_E, each
+    // is one row of weight 1.
+    let (literal, scores) = fit(false);
+    let mut rows0: Vec<_> = literal[0]
+        .0
+        .iter()
+        .map(|(f, a, t, w)| (f[0], *a, *t, *w))
+        .collect();
+    rows0.sort_by(|x, y| x.partial_cmp(y).unwrap());
+    let mut want = Vec::new();
+    for _ in 0..5 {
+        want.extend([(0.0, 0, 1.0, 1.0), (0.0, 1, -1.0, 1.0)]);
+        want.extend([(1.0, 0, -1.0, 1.0), (1.0, 1, 1.0, 1.0)]);
+    }
+    want.sort_by(|x, y| x.partial_cmp(y).unwrap());
+    assert_eq!(rows0, want);
+    // 20 rows >= min_samples_split = 10: the paper's tree splits.
+    assert!(literal[0].1 > 1, "{} leaves", literal[0].1);
+
+    // Round 1: the expert masses again, plus two masses per transition with sgn(R_hat_j) != 0,
+    // R_hat_j = q(s_j, a_j) - gamma max_b q(s'_j, b) at q_1 (computed here from the scores).
+    let q1 = &scores[0];
+    let q = |s: usize| &q1.iter().find(|(st, _)| *st == s).unwrap().1;
+    let nonzero = expert
+        .iter()
+        .filter(|tr| {
+            let next = q(tr.next_state).iter().copied().fold(f64::MIN, f64::max);
+            q(tr.state)[tr.action] - 0.9 * next != 0.0
+        })
+        .count();
+    assert!(nonzero > 0);
+    assert_eq!(literal[1].0.len(), 20 + 2 * nonzero);
+    let (w_p, w_gp) = (0.1 * 10.0 / 10.0, 0.9 * 0.1 * 10.0 / 10.0);
+    let reg: Vec<f64> = literal[1].0[20..].iter().map(|r| r.3).collect();
+    for pair in reg.chunks(2) {
+        assert!((pair[0] - w_p).abs() < 1e-12 && (pair[1] - w_gp).abs() < 1e-12);
+    }
+
+    // Merged: one row per (state, action) cell, weight 5 each: 4 rows < 10, a single leaf.
+    let (merged, _) = fit(true);
+    let mut rows0: Vec<_> = merged[0]
+        .0
+        .iter()
+        .map(|(f, a, t, w)| (f[0], *a, *t, *w))
+        .collect();
+    rows0.sort_by(|x, y| x.partial_cmp(y).unwrap());
+    assert_eq!(
+        rows0,
+        vec![
+            (0.0, 0, 1.0, 5.0),
+            (0.0, 1, -1.0, 5.0),
+            (1.0, 0, -1.0, 5.0),
+            (1.0, 1, 1.0, 5.0)
+        ]
+    );
+    assert_eq!(merged[0].1, 1);
 }

@@ -89,6 +89,10 @@ pub struct GarnetArgs {
     /// The spread of the successors around their centre (>= 0).
     #[arg(long, default_value_t = rcal::env::garnet::DEFAULT_SIGMA, allow_negative_numbers = true)]
     sigma: f64,
+    /// Local dynamics: draw each centre around its state with this spread (>= 0) [none: uniform
+    /// centres, the paper's].
+    #[arg(long)]
+    centre_sigma: Option<f64>,
     /// Fix the number of rewarded states (default max(1, round(N_S / 10))).
     #[arg(long)]
     rewarded_states: Option<usize>,
@@ -102,6 +106,7 @@ impl GarnetArgs {
             actions: self.actions,
             branching: self.branching,
             sigma: self.sigma,
+            centre_sigma: self.centre_sigma,
             rewarded_states: self.rewarded_states,
             gamma: self.gamma,
         }

@@ -58,7 +58,8 @@ pub struct ExperimentArgs {
     #[arg(long)]
     seed: Option<u64>,
     /// Fix a draw of the Garnet generator, KEY=VALUE (repeatable): dims, sizes (a JSON list),
-    /// actions, branching, sigma, rewarded_states [all drawn, sigma 1].
+    /// actions, branching, sigma, centre_sigma (local dynamics: centres drawn around each
+    /// state), rewarded_states [all drawn, sigma 1, uniform centres].
     #[arg(long = "garnet", value_name = "KEY=VALUE")]
     garnet: Vec<String>,
     /// Expert trajectories per dataset, K_E [Highway: 5, Garnets: 1].
@@ -142,8 +143,12 @@ fn configure(args: &ExperimentArgs) -> rcal::Result<(ExperimentConfig, RunOption
         let (k, v) = experiments::parse_assignment(g, "--garnet")?;
         let mut params = serde_json::to_value(&config.garnet).expect("serialises");
         let fields = params.as_object_mut().expect("an object");
-        if !fields.contains_key(k) || k == "gamma" {
-            let known: Vec<&str> = fields
+        // Every field, including those left out of the saved form while unset.
+        let all = serde_json::to_value(rcal::env::GarnetParams::default().centre_sigma(1.0))
+            .expect("serialises");
+        let all = all.as_object().expect("an object");
+        if !all.contains_key(k) || k == "gamma" {
+            let known: Vec<&str> = all
                 .keys()
                 .map(String::as_str)
                 .filter(|k| *k != "gamma")
@@ -210,8 +215,8 @@ pub fn run(args: ExperimentArgs) -> rcal::Result<()> {
             "{}",
             serde_json::to_string_pretty(&config).expect("serialises")
         );
-        for s in plan.series() {
-            println!("series: {}", s.label());
+        for (s, parameters) in plan.parameters() {
+            println!("series: {} {parameters}", s.label());
         }
         for a in &plan.applies {
             println!(

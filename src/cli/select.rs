@@ -51,6 +51,10 @@ pub struct EnvArgs {
     /// Garnet: fix the branching factor (2..=10).
     #[arg(long)]
     pub garnet_branching: Option<usize>,
+    /// Garnet: local dynamics, centres drawn around each state with this spread (>= 0)
+    /// [none: uniform centres, the paper's].
+    #[arg(long)]
+    pub garnet_centre_sigma: Option<f64>,
 }
 
 impl EnvArgs {
@@ -61,6 +65,7 @@ impl EnvArgs {
             sizes: self.garnet_sizes.clone(),
             actions: self.garnet_actions,
             branching: self.garnet_branching,
+            centre_sigma: self.garnet_centre_sigma,
             ..GarnetParams::default()
         };
         if let Some(g) = self.gamma {
@@ -74,7 +79,8 @@ impl EnvArgs {
         let garnet_only = self.garnet_dims.is_some()
             || self.garnet_sizes.is_some()
             || self.garnet_actions.is_some()
-            || self.garnet_branching.is_some();
+            || self.garnet_branching.is_some()
+            || self.garnet_centre_sigma.is_some();
         if garnet_only && self.env != Some(EnvName::Garnet) {
             return Err(rcal::Error::Other(
                 "--garnet-* options need --env garnet".into(),

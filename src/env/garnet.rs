@@ -15,6 +15,7 @@
 //! | actions `N_A` | `actions` | uniform in {2, ..., 10} (choice) | 2..=10 |
 //! | branching `N_B` | `branching` | uniform in {2, ..., 10}, once per Garnet (choice), capped at `N_S` | 2..=10 |
 //! | spread `sigma` | `sigma` | 1.0 (choice) | finite, `>= 0` |
+//! | centre spread | `centre_sigma` | none: the centre is uniform over the states (the paper) | finite, `>= 0`: the centre is drawn around the state |
 //! | rewarded states | `rewarded_states` | `max(1, round(N_S / 10))` | 1..=`N_S` |
 //! | discount | `gamma` | 0.99 | `[0, 1)` |
 //!
@@ -32,7 +33,9 @@
 //!    varies fastest); its features are its coordinates as `f64`.
 //! 2. For each state `s`, stream `[1, s]` serves its actions `a = 0, 1, ...` in order. For each
 //!    `(s, a)`:
-//!    - a centre `c` uniform over the states (independent of `s`);
+//!    - a centre `c` uniform over the states (independent of `s`); with `centre_sigma` set
+//!      (local dynamics, not the paper's), `c^i = clip(round(s^i + centre_sigma n^i))` instead,
+//!      `n^1, ..., n^d` standard normal drawn in coordinate order from the same stream;
 //!    - `N_B` distinct successors: each candidate is `z^i = clip(round(c^i + sigma n^i))` with
 //!      `n^1, ..., n^d` standard normal drawn in coordinate order, `round` half away from zero,
 //!      clipped to `0..x_i`; a candidate already chosen is rejected. After
@@ -115,6 +118,11 @@ pub struct GarnetParams {
     pub branching: Option<usize>,
     /// The spread of the successors around their centre, finite and `>= 0`. Default 1.0.
     pub sigma: f64,
+    /// Local dynamics: the centre of `(s, a)` is `clip(round(s + centre_sigma n))`, `n` a
+    /// standard `d`-dimensional normal, instead of a uniform state; finite and `>= 0` when set.
+    /// Default `None` (the paper's uniform centres). Absent from the saved form when `None`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub centre_sigma: Option<f64>,
     /// The number of rewarded states, in `1..=N_S`. Default: `max(1, round(N_S / 10))`.
     pub rewarded_states: Option<usize>,
     /// The discount, in `[0, 1)`. Default 0.99.
@@ -130,6 +138,7 @@ impl Default for GarnetParams {
             actions: None,
             branching: None,
             sigma: DEFAULT_SIGMA,
+            centre_sigma: None,
             rewarded_states: None,
             gamma: DEFAULT_GAMMA,
         }
@@ -160,6 +169,11 @@ impl GarnetParams {
     /// Set the spread `sigma`.
     pub fn sigma(mut self, sigma: f64) -> Self {
         self.sigma = sigma;
+        self
+    }
+    /// Make the dynamics local: centres drawn around each state with spread `centre_sigma`.
+    pub fn centre_sigma(mut self, centre_sigma: f64) -> Self {
+        self.centre_sigma = Some(centre_sigma);
         self
     }
     /// Fix the number of rewarded states.
@@ -218,6 +232,7 @@ impl GarnetParams {
             actions,
             branching,
             sigma: self.sigma,
+            centre_sigma: self.centre_sigma,
             rewarded_states,
             gamma: self.gamma,
         })
@@ -291,6 +306,9 @@ impl ParamGuard for GarnetParams {
             check_range("branching", n, &BRANCHING, "the branching factor N_B")?;
         }
         params::non_negative("sigma", self.sigma)?;
+        if let Some(c) = self.centre_sigma {
+            params::non_negative("centre_sigma", c)?;
+        }
         if let Some(n) = self.rewarded_states {
             params::at_least_one("rewarded_states", n)?;
         }
@@ -309,6 +327,9 @@ pub struct GarnetShape {
     pub branching: usize,
     /// The spread of the successors around their centre.
     pub sigma: f64,
+    /// The spread of the centres around their state (`None`: uniform centres).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub centre_sigma: Option<f64>,
     /// The number of rewarded states.
     pub rewarded_states: usize,
     /// The discount.
@@ -457,6 +478,7 @@ impl Garnet {
         let mut centres = Vec::with_capacity(ns * na);
         let mut c = vec![0usize; d];
         let mut z = vec![0usize; d];
+        let mut own = vec![0usize; d];
         let mut chosen: Vec<usize> = Vec::with_capacity(nb);
         let mut cuts: Vec<f64> = Vec::with_capacity(nb + 1);
         let mut row: Vec<(usize, f64)> = Vec::with_capacity(nb);
@@ -465,8 +487,20 @@ impl Garnet {
         let maxc: Vec<usize> = shape.sizes.iter().map(|&x| x - 1).collect();
         for (s, &reward) in state_reward.iter().enumerate() {
             let mut r = rng::stream(seed, &[TRANSITIONS, s as u64]);
+            if shape.centre_sigma.is_some() {
+                grid.coords(s, &mut own);
+            }
             for _a in 0..na {
-                let centre = r.random_range(0..ns as u64) as usize;
+                let centre = match shape.centre_sigma {
+                    None => r.random_range(0..ns as u64) as usize,
+                    Some(cs) => {
+                        for i in 0..d {
+                            let x = own[i] as f64 + cs * normal.sample(&mut r);
+                            z[i] = clip_round(x, maxc[i]);
+                        }
+                        grid.index(&z)
+                    }
+                };
                 centres.push(centre as u32);
                 grid.coords(centre, &mut c);
                 chosen.clear();
@@ -791,6 +825,43 @@ mod tests {
             }
         }
         assert!(total_wide as f64 > 2.0 * total as f64);
+    }
+
+    #[test]
+    fn centre_sigma_draws_local_centres() {
+        // The mean squared offset per coordinate between a pair's centre and its state: about
+        // 16.5 for uniform centres on a 10 x 10 grid (2 var(U{0..9})), exactly 0 with
+        // centre_sigma = 0 (the centre is the state), about centre_sigma^2 = 4 (less with
+        // clipping at the edges) with centre_sigma = 2.
+        let params = GarnetParams::default()
+            .sizes(vec![10, 10])
+            .branching(3)
+            .actions(4);
+        let offset = |p: &GarnetParams| {
+            let g = Garnet::new(p, 5).unwrap();
+            let (mut total, mut count) = (0usize, 0usize);
+            for s in 0..g.sparse().num_states() {
+                for a in 0..4 {
+                    let c = g.coordinates(g.centre(s, a).unwrap()).unwrap();
+                    total += sq_dist(&g.coordinates(s).unwrap(), &c);
+                    count += 2;
+                }
+            }
+            total as f64 / count as f64
+        };
+        let uniform = offset(&params);
+        assert!((12.0..21.0).contains(&uniform), "{uniform}");
+        assert_eq!(offset(&params.clone().centre_sigma(0.0)), 0.0);
+        let local = offset(&params.clone().centre_sigma(2.0));
+        assert!((2.0..4.5).contains(&local), "{local}");
+        assert!(params.clone().centre_sigma(-1.0).check().is_err());
+        // unset, it is left out of the saved form (configurations keep their ids)
+        let saved = serde_json::to_value(&params).unwrap();
+        assert!(saved.get("centre_sigma").is_none());
+        let back: GarnetParams =
+            serde_json::from_value(serde_json::to_value(params.clone().centre_sigma(2.0)).unwrap())
+                .unwrap();
+        assert_eq!(back.centre_sigma, Some(2.0));
     }
 
     #[test]

@@ -286,6 +286,15 @@ impl Plan {
         self.variants.iter().map(|v| v.series.clone()).collect()
     }
 
+    /// Each series with the parameters its algorithm reports (every option, resolved: what
+    /// `--dry-run` prints).
+    pub fn parameters(&self) -> Vec<(Series, Value)> {
+        self.variants
+            .iter()
+            .map(|v| (v.series.clone(), v.parameters.clone()))
+            .collect()
+    }
+
     /// The number of runs of the whole configuration (every shard).
     pub fn total_runs(&self) -> usize {
         self.mdps * self.horizons.len() * self.datasets * self.variants.len()

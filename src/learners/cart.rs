@@ -38,7 +38,9 @@
 //! A node is split when it has at least `min_samples_split` rows (a count, not a weight), lies
 //! above `max_depth` (the root has depth 0; `max_depth = 1` is a stump), is not pure (one class
 //! with positive weight, or one target value), and has a split leaving at least
-//! `min_samples_leaf` rows on each side. The best such split is taken even when its decrease is
+//! `min_samples_leaf` rows on each side (and, when `min_weight_fraction_leaf = f > 0`, a weight of
+//! at least `2 f W`, with a split keeping at least `f W` on each side, `W` the fit's total row
+//! weight). The best such split is taken even when its decrease is
 //! zero (as scikit-learn and smartcore do). Rows of weight 0 are left out entirely (they count
 //! for nothing, not even the sizes). A candidate whose side weights are not positive, which
 //! only rounding can cause (weights spanning more than about `1e15`), is skipped.
@@ -137,7 +139,12 @@ impl std::str::FromStr for Criterion {
 /// | `max_depth` | `None` (no cap) | `>= 1` when set; the root has depth 0, `1` is a stump |
 /// | `min_samples_split` | 10 | `>= 2`; a node with fewer rows (by count) is a leaf |
 /// | `min_samples_leaf` | 1 | `>= 1`; every leaf keeps at least this many rows (by count) |
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+/// | `min_weight_fraction_leaf` | 0 | in `[0, 0.5]`; every leaf keeps at least this fraction of the total weight of the fit's rows |
+///
+/// With `min_weight_fraction_leaf = f > 0` (scikit-learn's meaning), a node is split only when
+/// its weight is at least `2 f W` (`W` the total weight of the rows the tree is fitted on), and
+/// a split only when each side keeps at least `f W`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Growth {
     /// The maximum depth, `None` for no cap. Default `None`.
@@ -146,6 +153,8 @@ pub struct Growth {
     pub min_samples_split: usize,
     /// The fewest rows a leaf may hold. Default 1.
     pub min_samples_leaf: usize,
+    /// The smallest fraction of the total row weight a leaf may hold. Default 0.
+    pub min_weight_fraction_leaf: f64,
 }
 
 impl Default for Growth {
@@ -154,6 +163,7 @@ impl Default for Growth {
             max_depth: None,
             min_samples_split: 10,
             min_samples_leaf: 1,
+            min_weight_fraction_leaf: 0.0,
         }
     }
 }
@@ -174,7 +184,16 @@ impl ParamGuard for Growth {
                 "must be at least 2",
             ));
         }
-        crate::params::at_least_one("min_samples_leaf", self.min_samples_leaf)
+        crate::params::at_least_one("min_samples_leaf", self.min_samples_leaf)?;
+        let f = self.min_weight_fraction_leaf;
+        if !(f.is_finite() && (0.0..=0.5).contains(&f)) {
+            return Err(ParamError::new(
+                "min_weight_fraction_leaf",
+                f,
+                "must be a number in [0, 0.5]",
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -1211,6 +1230,8 @@ struct Task {
 struct Scanner<'a, R: Resp> {
     resp: &'a R,
     min_leaf: usize,
+    /// The smallest weight a side may hold (`min_weight_fraction_leaf` times the total).
+    min_weight: f64,
     left: Vec<f64>,
     right: Vec<f64>,
     /// The children's cells of the best split found so far at the node.
@@ -1234,13 +1255,14 @@ impl<R: Resp> Scanner<'_, R> {
         let Scanner {
             resp,
             min_leaf,
+            min_weight,
             left,
             right,
             best_left,
             best_right,
             ..
         } = self;
-        let (resp, min_leaf) = (*resp, *min_leaf as f64);
+        let (resp, min_leaf, min_weight) = (*resp, *min_leaf as f64, *min_weight);
         let c = resp.cell();
         let (left, right) = (&mut left[..c], &mut right[..c]);
         let parent = &parent[..c];
@@ -1265,6 +1287,15 @@ impl<R: Resp> Scanner<'_, R> {
                 *r = p - l;
             }
             resp.fix(right);
+            if min_weight > 0.0 {
+                // The left side only grows along the scan, the right side only shrinks.
+                if resp.weight(left) < min_weight {
+                    continue;
+                }
+                if resp.weight(right) < min_weight {
+                    break;
+                }
+            }
             let g = resp.gain(left, right);
             if g.is_finite() && best.is_none_or(|b| g > b + tol) {
                 best = Some(g);
@@ -1283,6 +1314,8 @@ struct Grower<'a, R: Resp> {
     max_depth: usize,
     min_split: usize,
     min_leaf: usize,
+    /// The smallest weight of a leaf (0: no rule).
+    min_weight: f64,
     /// Spare histogram buffers.
     pool: Vec<Vec<f64>>,
     /// Column lists.
@@ -1302,12 +1335,22 @@ struct Grower<'a, R: Resp> {
 impl<'a, R: Resp> Grower<'a, R> {
     fn new(data: &'a Data, resp: &'a R, growth: &Growth) -> Self {
         let c = data.c;
+        let min_weight = if growth.min_weight_fraction_leaf > 0.0 {
+            let mut total = vec![0.0; c];
+            for i in 0..data.m {
+                R::add(&mut total, 0, resp.row(i));
+            }
+            growth.min_weight_fraction_leaf * resp.weight(&total)
+        } else {
+            0.0
+        };
         Grower {
             data,
             resp,
             max_depth: growth.max_depth.unwrap_or(usize::MAX),
             min_split: growth.min_samples_split,
             min_leaf: growth.min_samples_leaf,
+            min_weight,
             pool: Vec::new(),
             cols_a: Vec::with_capacity(data.cols),
             cols_b: Vec::with_capacity(data.cols),
@@ -1319,6 +1362,7 @@ impl<'a, R: Resp> Grower<'a, R> {
             scanner: Scanner {
                 resp,
                 min_leaf: growth.min_samples_leaf,
+                min_weight,
                 left: vec![0.0; c],
                 right: vec![0.0; c],
                 best_left: vec![0.0; c],
@@ -1345,6 +1389,7 @@ impl<'a, R: Resp> Grower<'a, R> {
         m >= self.min_split
             && depth < self.max_depth
             && m >= 2 * self.min_leaf
+            && (self.min_weight == 0.0 || self.resp.weight(cell) >= 2.0 * self.min_weight)
             && self.resp.maybe_impure(cell)
     }
 

@@ -43,15 +43,19 @@ use std::fmt::Debug;
 use ndarray::ArrayView2;
 
 pub mod cart;
+pub mod encoding;
 mod linear;
 mod multiclass;
 #[cfg(test)]
 mod tests;
+mod tree_params;
 mod trees;
 
 pub use cart::{Criterion, Growth, Node, Tree};
+pub use encoding::{ActionEncoding, Encoded};
 pub use linear::{LinearLeastSquares, LinearModel};
 pub use multiclass::{MultiClassTree, MultiClassTreeModel};
+pub use tree_params::TreeParams;
 pub use trees::{
     ClassificationTree, ClassificationTreeModel, RegressionTree, RegressionTreeModel, Stump,
     StumpModel,

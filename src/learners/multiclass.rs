@@ -17,7 +17,8 @@
 use ndarray::ArrayView2;
 use serde::{Deserialize, Serialize};
 
-use super::cart::{self, Criterion, Growth, Node, Problem, Response, Tree};
+use super::cart::{self, Node, Problem, Response, Tree};
+use super::tree_params::{TreeParams, tree_builders};
 use super::{LearnerError, Rows};
 use crate::algorithms::Scorer;
 use crate::params::{ParamError, ParamGuard};
@@ -25,45 +26,28 @@ use crate::solve::argmax_lowest;
 
 /// A weighted multi-class CART classifier of state features.
 ///
-/// | parameter | default | requirement |
-/// |---|---|---|
-/// | `max_depth` | `None` (no cap) | `>= 1` when set |
-/// | `min_samples_split` | 10 | `>= 2` (rows, by count) |
-/// | `min_samples_leaf` | 1 | `>= 1` (rows, by count) |
-/// | `criterion` | [`Criterion::Gini`] | gini or entropy |
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(default)]
+/// Its options are the shared [`TreeParams`] (defaults: no depth cap, split nodes of at least
+/// 10 rows by count, leaves of at least 1 row, no weight rule, gini), set with the `with_*`
+/// builders; the criterion must be gini or entropy, and `action_encoding` must stay
+/// categorical (the tree has no action input).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
 pub struct MultiClassTree {
-    /// The maximum depth, `None` for no cap. Default `None`.
-    pub max_depth: Option<usize>,
-    /// The fewest rows a node needs to be split. Default 10.
-    pub min_samples_split: usize,
-    /// The fewest rows a leaf may hold. Default 1.
-    pub min_samples_leaf: usize,
-    /// Gini or entropy. Default gini.
-    pub criterion: Criterion,
+    /// The options.
+    pub params: TreeParams,
 }
 
-impl Default for MultiClassTree {
-    fn default() -> Self {
-        let g = Growth::default();
-        MultiClassTree {
-            max_depth: g.max_depth,
-            min_samples_split: g.min_samples_split,
-            min_samples_leaf: g.min_samples_leaf,
-            criterion: Criterion::Gini,
-        }
-    }
-}
+tree_builders!(MultiClassTree);
 
 impl ParamGuard for MultiClassTree {
     fn check(&self) -> Result<(), ParamError> {
-        self.growth().check()?;
-        if !self.criterion.is_classification() {
+        self.params.check()?;
+        self.params.check_classification()?;
+        if !self.params.action_encoding.is_categorical() {
             return Err(ParamError::new(
-                "criterion",
-                self.criterion,
-                "a classification tree needs gini or entropy",
+                "action_encoding",
+                self.params.action_encoding,
+                "the multi-class tree has no action input",
             ));
         }
         Ok(())
@@ -71,35 +55,6 @@ impl ParamGuard for MultiClassTree {
 }
 
 impl MultiClassTree {
-    /// Set the maximum depth (`None`: no cap).
-    pub fn with_max_depth(mut self, max_depth: Option<usize>) -> Self {
-        self.max_depth = max_depth;
-        self
-    }
-    /// Set the fewest rows a node needs to be split.
-    pub fn with_min_samples_split(mut self, n: usize) -> Self {
-        self.min_samples_split = n;
-        self
-    }
-    /// Set the fewest rows a leaf may hold.
-    pub fn with_min_samples_leaf(mut self, n: usize) -> Self {
-        self.min_samples_leaf = n;
-        self
-    }
-    /// Set the criterion (gini or entropy).
-    pub fn with_criterion(mut self, criterion: Criterion) -> Self {
-        self.criterion = criterion;
-        self
-    }
-
-    fn growth(&self) -> Growth {
-        Growth {
-            max_depth: self.max_depth,
-            min_samples_split: self.min_samples_split,
-            min_samples_leaf: self.min_samples_leaf,
-        }
-    }
-
     /// Fit `features.row(i) -> labels[i]` (`labels[i] < num_classes`), row `i` weighted by
     /// `weights[i]` (all 1 when `None`). Rows of weight 0 are left out.
     ///
@@ -142,9 +97,9 @@ impl MultiClassTree {
         let response = Response::Classes {
             labels,
             num_classes,
-            criterion: self.criterion,
+            criterion: self.params.criterion,
         };
-        let tree = cart::grow(&problem, response, &self.growth(), |s| {
+        let tree = cart::grow(&problem, response, &self.params.growth(), |s| {
             let w: f64 = s.iter().sum();
             s.iter().map(|v| v / w).collect::<Vec<f64>>()
         })?;

@@ -6,6 +6,7 @@ use rand::Rng;
 use super::cart::{Criterion, Node, Tree};
 use super::*;
 use crate::algorithms::Scorer;
+use crate::params::ParamGuard;
 
 /// Owned training rows.
 #[derive(Debug, Clone)]
@@ -1587,4 +1588,130 @@ fn batch_predictions_match_rows() {
         assert!(short.iter().all(|v| v.is_nan()));
         model.predict_rows(x.slice(ndarray::s![..0, ..]), &mut []);
     }
+}
+
+/// The root of a tree: `Some((feature, threshold))` for a feature split, `None` for a leaf.
+fn root_split(tree: &Tree<f64>) -> Option<(usize, f64)> {
+    match &tree.nodes()[0] {
+        Node::Split {
+            feature, threshold, ..
+        } => Some((*feature, *threshold)),
+        _ => None,
+    }
+}
+
+#[test]
+fn min_weight_fraction_leaf_keeps_light_rows_out_of_their_own_leaves() {
+    // x = 0, 1, 2, 3 with classes -, -, +, + and weights 1, 1, 1, 7 (total 10). Unconstrained,
+    // the pure split x <= 1.5 wins. With f = 0.25 (a leaf needs weight 2.5) its left side
+    // (weight 2) is too light: the best allowed split is x <= 2.5 (3 | 7). With f = 0.4 (4) no
+    // split keeps 4 on both sides, and the root (weight 10 >= 2 x 4) stays a leaf anyway.
+    let mut data = Data::simple(&[0.0, 1.0, 2.0, 3.0], &[0; 4], 2, &[-1.0, -1.0, 1.0, 1.0]);
+    data.weights = vec![1.0, 1.0, 1.0, 7.0];
+    let fit = |f: f64| {
+        ClassificationTree::default()
+            .with_min_samples_split(2)
+            .with_min_weight_fraction_leaf(f)
+            .fit(&data.rows())
+            .unwrap()
+            .tree()
+            .clone()
+    };
+    assert_eq!(root_split(&fit(0.0)), Some((0, 1.5)));
+    let t = fit(0.25);
+    assert_eq!(root_split(&t), Some((0, 2.5)));
+    assert_eq!(
+        t.num_leaves(),
+        2,
+        "the 3-weight side cannot split into 1.5-weight leaves"
+    );
+    assert_eq!(fit(0.4).num_leaves(), 1);
+    // the same rule in the regression tree
+    let r = RegressionTree::default()
+        .with_min_samples_split(2)
+        .with_min_weight_fraction_leaf(0.25)
+        .fit(&data.rows())
+        .unwrap();
+    assert_eq!(root_split(r.tree()), Some((0, 2.5)));
+    let e = ClassificationTree::default()
+        .with_min_weight_fraction_leaf(0.6)
+        .fit(&data.rows())
+        .unwrap_err();
+    assert!(e.to_string().contains("min_weight_fraction_leaf"), "{e}");
+}
+
+#[test]
+fn action_encodings_give_the_same_function_with_different_trees() {
+    // One constant state feature, 3 actions: action 1 is good (+1), actions 0 and 2 bad.
+    let data = Data::simple(
+        &[0.0; 6],
+        &[0, 1, 2, 0, 1, 2],
+        3,
+        &[-1.0, 1.0, -1.0, -1.0, 1.0, -1.0],
+    );
+    let fit = |e: ActionEncoding| {
+        ClassificationTree::default()
+            .with_min_samples_split(2)
+            .with_action_encoding(e)
+            .fit(&data.rows())
+            .unwrap()
+    };
+    let cat = fit(ActionEncoding::Categorical);
+    let onehot = fit(ActionEncoding::Onehot);
+    let ordinal = fit(ActionEncoding::Ordinal);
+    // categorical: one subset split {1} | {0, 2}; one-hot: one split on column 1 + 1 (action 1's
+    // indicator); ordinal: two thresholds on the action column (a <= 0.5, then a <= 1.5).
+    assert!(matches!(cat.tree().nodes()[0], Node::ActionSplit { .. }));
+    assert_eq!(cat.tree().num_leaves(), 2);
+    assert_eq!(root_split(onehot.tree()), Some((2, 0.5)));
+    assert_eq!(onehot.tree().num_leaves(), 2);
+    assert_eq!(ordinal.tree().num_features(), 2);
+    assert_eq!(ordinal.tree().num_leaves(), 3);
+    let models: [&dyn WeakModel; 3] = [&cat, &onehot, &ordinal];
+    for m in models {
+        m.check(3, 1).unwrap();
+        assert!(m.check(4, 1).is_err());
+        let mut all = [0.0; 3];
+        m.predict_actions(&[0.0], &mut all);
+        assert_eq!(all, [-1.0, 1.0, -1.0]);
+        for (a, want) in all.iter().enumerate() {
+            assert_eq!(m.predict(&[0.0], a), *want);
+        }
+        let x = Array2::from_shape_vec((2, 1), vec![0.0, 5.0]).unwrap();
+        let mut rows = [0.0; 6];
+        m.predict_rows(x.view(), &mut rows);
+        assert_eq!(&rows[..3], &all);
+    }
+    // saved: categorical models as before (no `encoded`), encoded ones with it; both load back
+    let cat_json = serde_json::to_string(&cat).unwrap();
+    assert!(!cat_json.contains("encoded"), "{cat_json}");
+    let json = serde_json::to_string(&onehot).unwrap();
+    assert!(
+        json.contains(r#""encoded":{"encoding":"onehot","num_actions":3}"#),
+        "{json}"
+    );
+    let back: ClassificationTreeModel = serde_json::from_str(&json).unwrap();
+    assert_eq!(back, onehot);
+    // an encoded tree that reads the action as well is refused
+    let bad = json.replace(r#""num_actions":null"#, r#""num_actions":3"#);
+    assert!(serde_json::from_str::<ClassificationTreeModel>(&bad).is_err());
+    // the multi-class tree has no action input
+    let e = MultiClassTree::default()
+        .with_action_encoding(ActionEncoding::Onehot)
+        .check()
+        .unwrap_err();
+    assert!(e.to_string().contains("action_encoding"), "{e}");
+}
+
+#[test]
+fn a_stump_fixes_its_depth_and_split_size() {
+    assert_eq!(Stump::default().params.max_depth, Some(1));
+    assert!(Stump::default().with_max_depth(Some(2)).check().is_err());
+    assert!(Stump::default().with_min_samples_split(3).check().is_err());
+    assert!(
+        RegressionTree::default()
+            .with_criterion(Criterion::Gini)
+            .check()
+            .is_err()
+    );
 }

@@ -1,8 +1,9 @@
 //! The built-in tree weak learners: the paper's classification tree, a regression tree, a stump.
 //!
 //! Each is the CART grower of [`cart`](super::cart) on [`Rows`] whose inputs are the state's
-//! features and the action (a categorical input, split by subsets); see that module for the
-//! splits, the criteria and the tie rules.
+//! features and the action (by default a categorical input, split by subsets; one-hot or ordinal
+//! columns with `action_encoding`, see [`encoding`](super::encoding)); see that module for the
+//! splits, the criteria and the tie rules. Their options are the shared [`TreeParams`].
 //!
 //! ## References
 //! - B. Piot, M. Geist, O. Pietquin. Boosted and reward-regularized classification for
@@ -11,10 +12,12 @@
 //! - L. Breiman, J. H. Friedman, R. A. Olshen, C. J. Stone. *Classification and Regression
 //!   Trees*. Wadsworth, 1984.
 
-use ndarray::ArrayView2;
+use ndarray::{Array2, ArrayView2};
 use serde::{Deserialize, Serialize};
 
-use super::cart::{self, Criterion, Growth, Problem, Response, Tree};
+use super::cart::{self, Criterion, Problem, Response, Tree};
+use super::encoding::{ActionEncoding, Encoded};
+use super::tree_params::{TreeParams, tree_builders};
 use super::{LearnerError, Rows, WeakLearner, WeakModel};
 use crate::params::{ParamError, ParamGuard};
 
@@ -24,92 +27,65 @@ use crate::params::{ParamError, ParamGuard};
 /// rows with a zero target or weight are left out. A leaf outputs `+1` when its `+1` rows
 /// outweigh its `-1` rows, else `-1` (a tie gives `-1`, the lower class).
 ///
-/// | parameter | default | requirement |
-/// |---|---|---|
-/// | `max_depth` | `None` (no cap) | `>= 1` when set |
-/// | `min_samples_split` | 10 | `>= 2` (rows, by count) |
-/// | `min_samples_leaf` | 1 | `>= 1` (rows, by count) |
-/// | `criterion` | [`Criterion::Gini`] | gini or entropy |
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(default)]
+/// Its options are the shared [`TreeParams`] (defaults: no depth cap, split nodes of at least
+/// 10 rows by count, leaves of at least 1 row, no weight rule, gini, categorical action), set with
+/// the `with_*` builders; the criterion must be gini or entropy.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
 pub struct ClassificationTree {
-    /// The maximum depth, `None` for no cap. Default `None`.
-    pub max_depth: Option<usize>,
-    /// The fewest rows a node needs to be split. Default 10.
-    pub min_samples_split: usize,
-    /// The fewest rows a leaf may hold. Default 1.
-    pub min_samples_leaf: usize,
-    /// Gini or entropy. Default gini.
-    pub criterion: Criterion,
+    /// The options.
+    pub params: TreeParams,
 }
 
-impl Default for ClassificationTree {
-    fn default() -> Self {
-        let g = Growth::default();
-        ClassificationTree {
-            max_depth: g.max_depth,
-            min_samples_split: g.min_samples_split,
-            min_samples_leaf: g.min_samples_leaf,
-            criterion: Criterion::Gini,
-        }
-    }
-}
-
-impl ClassificationTree {
-    /// Set the maximum depth (`None`: no cap).
-    pub fn with_max_depth(mut self, max_depth: Option<usize>) -> Self {
-        self.max_depth = max_depth;
-        self
-    }
-    /// Set the fewest rows a node needs to be split.
-    pub fn with_min_samples_split(mut self, n: usize) -> Self {
-        self.min_samples_split = n;
-        self
-    }
-    /// Set the fewest rows a leaf may hold.
-    pub fn with_min_samples_leaf(mut self, n: usize) -> Self {
-        self.min_samples_leaf = n;
-        self
-    }
-    /// Set the criterion (gini or entropy).
-    pub fn with_criterion(mut self, criterion: Criterion) -> Self {
-        self.criterion = criterion;
-        self
-    }
-    fn growth(&self) -> Growth {
-        Growth {
-            max_depth: self.max_depth,
-            min_samples_split: self.min_samples_split,
-            min_samples_leaf: self.min_samples_leaf,
-        }
-    }
-}
+tree_builders!(ClassificationTree);
 
 impl ParamGuard for ClassificationTree {
     fn check(&self) -> Result<(), ParamError> {
-        self.growth().check()?;
-        check_classification(self.criterion)
+        self.params.check()?;
+        self.params.check_classification()
     }
 }
 
-fn check_classification(criterion: Criterion) -> Result<(), ParamError> {
-    if criterion.is_classification() {
-        Ok(())
-    } else {
-        Err(ParamError::new(
-            "criterion",
-            criterion,
-            "a classification tree needs gini or entropy (use the regression tree for squared_error)",
-        ))
+/// The rows a weak-learner tree grows on: the state features with the action (categorical), or
+/// the features with the action's encoded columns and no action input.
+fn encoded_problem<'a, 'b: 'a>(
+    rows: &Rows<'b>,
+    encoding: ActionEncoding,
+    encoded: &'a Option<Array2<f64>>,
+    keep: Vec<usize>,
+) -> Problem<'a> {
+    match encoded {
+        Some(x) => Problem {
+            features: x.view(),
+            actions: None,
+            weights: rows.weights,
+            rows: keep,
+        },
+        None => {
+            debug_assert!(encoding.is_categorical());
+            Problem {
+                features: rows.features,
+                actions: Some((rows.actions, rows.num_actions)),
+                weights: rows.weights,
+                rows: keep,
+            }
+        }
     }
+}
+
+/// The encoding a fit with `encoding` records in its model (`None`: categorical).
+fn encoding_of(rows: &Rows<'_>, encoding: ActionEncoding) -> Option<Encoded> {
+    (!encoding.is_categorical()).then_some(Encoded {
+        encoding,
+        num_actions: rows.num_actions,
+    })
 }
 
 /// Fit a `{-1, +1}` tree on the signs of the targets.
 fn fit_signs(
     rows: &Rows<'_>,
-    growth: &Growth,
-    criterion: Criterion,
-) -> Result<Tree<f64>, LearnerError> {
+    params: &TreeParams,
+) -> Result<(Tree<f64>, Option<Encoded>), LearnerError> {
     rows.validate()?;
     let keep: Vec<usize> = (0..rows.len())
         .filter(|&i| rows.weights[i] > 0.0 && rows.targets[i] != 0.0)
@@ -118,35 +94,37 @@ fn fit_signs(
         return Err(LearnerError::Empty);
     }
     let labels: Vec<usize> = rows.targets.iter().map(|&t| usize::from(t > 0.0)).collect();
-    let problem = Problem {
-        features: rows.features,
-        actions: Some((rows.actions, rows.num_actions)),
-        weights: rows.weights,
-        rows: keep,
-    };
+    let encoded = encoding_of(rows, params.action_encoding);
+    let x = encoded.map(|e| e.rows(rows.features, rows.actions));
+    let problem = encoded_problem(rows, params.action_encoding, &x, keep);
     let response = Response::Classes {
         labels: &labels,
         num_classes: 2,
-        criterion,
+        criterion: params.criterion,
     };
-    cart::grow(&problem, response, growth, |s| {
+    let tree = cart::grow(&problem, response, &params.growth(), |s| {
         if s[1] > s[0] { 1.0 } else { -1.0 }
-    })
+    })?;
+    Ok((tree, encoded))
 }
 
 /// Fit a regression tree on the targets.
-fn fit_values(rows: &Rows<'_>, growth: &Growth) -> Result<Tree<f64>, LearnerError> {
+fn fit_values(
+    rows: &Rows<'_>,
+    params: &TreeParams,
+) -> Result<(Tree<f64>, Option<Encoded>), LearnerError> {
     rows.validate()?;
     let keep: Vec<usize> = (0..rows.len()).filter(|&i| rows.weights[i] > 0.0).collect();
-    let problem = Problem {
-        features: rows.features,
-        actions: Some((rows.actions, rows.num_actions)),
-        weights: rows.weights,
-        rows: keep,
-    };
-    cart::grow(&problem, Response::Values(rows.targets), growth, |s| {
-        s[1] / s[0]
-    })
+    let encoded = encoding_of(rows, params.action_encoding);
+    let x = encoded.map(|e| e.rows(rows.features, rows.actions));
+    let problem = encoded_problem(rows, params.action_encoding, &x, keep);
+    let tree = cart::grow(
+        &problem,
+        Response::Values(rows.targets),
+        &params.growth(),
+        |s| s[1] / s[0],
+    )?;
+    Ok((tree, encoded))
 }
 
 impl WeakLearner for ClassificationTree {
@@ -158,8 +136,8 @@ impl WeakLearner for ClassificationTree {
 
     fn fit(&self, rows: &Rows<'_>) -> Result<ClassificationTreeModel, LearnerError> {
         self.check()?;
-        let tree = fit_signs(rows, &self.growth(), self.criterion)?;
-        Ok(ClassificationTreeModel { tree })
+        let (tree, encoded) = fit_signs(rows, &self.params)?;
+        Ok(ClassificationTreeModel { tree, encoded })
     }
 }
 
@@ -178,59 +156,58 @@ fn check_signs(tree: &Tree<f64>) -> Result<(), LearnerError> {
     Ok(())
 }
 
-/// `Ok(())` when `tree` reads the action (every weak model is a function of `(x, a)`).
-fn check_has_actions(tree: &Tree<f64>) -> Result<(), LearnerError> {
-    if tree.num_actions().is_none() {
-        return Err(LearnerError::Model(
+/// `Ok(())` when `tree` reads the action (every weak model is a function of `(x, a)`): as a
+/// categorical input, or through its encoded columns.
+fn check_has_actions(tree: &Tree<f64>, encoded: Option<&Encoded>) -> Result<(), LearnerError> {
+    match encoded {
+        None if tree.num_actions().is_none() => Err(LearnerError::Model(
             "a weak-learner tree must record its number of actions".into(),
-        ));
+        )),
+        Some(e) if e.encoding.is_categorical() || tree.num_actions().is_some() => {
+            Err(LearnerError::Model(
+                "an encoded weak-learner tree reads the action through its columns only (onehot or ordinal, no action input)".into(),
+            ))
+        }
+        Some(e) if tree.num_features() < e.extra() => Err(LearnerError::Model(format!(
+            "an {} tree over {} actions reads at least {} columns, this one {}",
+            e.encoding,
+            e.num_actions,
+            e.extra(),
+            tree.num_features()
+        ))),
+        _ => Ok(()),
     }
-    Ok(())
 }
 
-/// A fitted [`ClassificationTree`]: a tree over `(state features, action)` with leaves in
-/// `{-1, +1}`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(try_from = "TreeModelParts")]
-pub struct ClassificationTreeModel {
-    /// The tree.
-    tree: Tree<f64>,
-}
-
+/// The saved form of every weak-learner tree model: the tree, and its action encoding when it
+/// is not categorical (absent otherwise, so categorical models save as they always have).
 #[derive(Deserialize)]
 struct TreeModelParts {
     tree: Tree<f64>,
-}
-
-impl TryFrom<TreeModelParts> for ClassificationTreeModel {
-    type Error = LearnerError;
-    fn try_from(p: TreeModelParts) -> Result<Self, LearnerError> {
-        Self::new(p.tree)
-    }
-}
-
-impl ClassificationTreeModel {
-    /// A model from its tree, which must read the action and have leaves in `{-1, +1}`.
-    pub fn new(tree: Tree<f64>) -> Result<Self, LearnerError> {
-        check_has_actions(&tree)?;
-        check_signs(&tree)?;
-        Ok(ClassificationTreeModel { tree })
-    }
-    /// The tree.
-    pub fn tree(&self) -> &Tree<f64> {
-        &self.tree
-    }
+    #[serde(default)]
+    encoded: Option<Encoded>,
 }
 
 /// Evaluate a weak-learner tree: NaN when `features` is shorter than the tree reads (the
 /// caller's [`WeakModel::check`] catches that up front).
-fn eval(tree: &Tree<f64>, features: &[f64], action: usize) -> f64 {
-    tree.leaf(features, action).copied().unwrap_or(f64::NAN)
+fn eval(tree: &Tree<f64>, encoded: Option<&Encoded>, features: &[f64], action: usize) -> f64 {
+    match encoded {
+        Some(e) => e.eval(tree, features, action),
+        None => tree.leaf(features, action).copied().unwrap_or(f64::NAN),
+    }
 }
 
 /// Evaluate a weak-learner tree on a batch of rows, every action (see
 /// [`WeakModel::predict_rows`]).
-fn eval_rows(tree: &Tree<f64>, features: ArrayView2<'_, f64>, out: &mut [f64]) {
+fn eval_rows(
+    tree: &Tree<f64>,
+    encoded: Option<&Encoded>,
+    features: ArrayView2<'_, f64>,
+    out: &mut [f64],
+) {
+    if let Some(e) = encoded {
+        return e.eval_rows(tree, features, out);
+    }
     let n = features.nrows();
     if n == 0 {
         return;
@@ -245,68 +222,136 @@ fn eval_rows(tree: &Tree<f64>, features: ArrayView2<'_, f64>, out: &mut [f64]) {
 }
 
 /// Evaluate a weak-learner tree for every action at once (one walk of the shared path).
-fn eval_actions(tree: &Tree<f64>, features: &[f64], out: &mut [f64]) {
+fn eval_actions(tree: &Tree<f64>, encoded: Option<&Encoded>, features: &[f64], out: &mut [f64]) {
+    if let Some(e) = encoded {
+        return e.eval_actions(tree, features, out);
+    }
     let n = out.len();
     if !tree.for_each_action(features, n, |a, &v| out[a] = v) {
         out.fill(f64::NAN);
     }
 }
 
-#[typetag::serde(name = "classification_tree")]
-impl WeakModel for ClassificationTreeModel {
-    fn predict(&self, features: &[f64], action: usize) -> f64 {
-        eval(&self.tree, features, action)
-    }
-    fn predict_actions(&self, features: &[f64], out: &mut [f64]) {
-        eval_actions(&self.tree, features, out)
-    }
-    fn predict_rows(&self, features: ArrayView2<'_, f64>, out: &mut [f64]) {
-        eval_rows(&self.tree, features, out)
-    }
-    fn check(&self, num_actions: usize, feature_dim: usize) -> Result<(), String> {
-        self.tree.check_sizes(num_actions, feature_dim)
+/// `Ok(())` when a weak-learner tree fits a task of these sizes.
+fn check_sizes(
+    tree: &Tree<f64>,
+    encoded: Option<&Encoded>,
+    num_actions: usize,
+    feature_dim: usize,
+) -> Result<(), String> {
+    match encoded {
+        Some(e) => e.check(tree, num_actions, feature_dim),
+        None => tree.check_sizes(num_actions, feature_dim),
     }
 }
+
+/// A fitted weak-learner tree model type: the tree and its encoding, saved under its typetag
+/// name, checked on construction by `$check`.
+macro_rules! tree_model {
+    ($(#[$doc:meta])* $model:ident, $tag:literal, $check:expr) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[serde(try_from = "TreeModelParts")]
+        pub struct $model {
+            /// The tree.
+            tree: Tree<f64>,
+            /// The action's encoding, when not categorical.
+            #[serde(default, skip_serializing_if = "Option::is_none")]
+            encoded: Option<Encoded>,
+        }
+
+        impl TryFrom<TreeModelParts> for $model {
+            type Error = LearnerError;
+            fn try_from(p: TreeModelParts) -> Result<Self, LearnerError> {
+                Self::encoded(p.tree, p.encoded)
+            }
+        }
+
+        impl $model {
+            /// A model from its tree, which must read the action (a categorical input).
+            pub fn new(tree: Tree<f64>) -> Result<Self, LearnerError> {
+                Self::encoded(tree, None)
+            }
+            /// A model from its tree and the encoding of its action columns (`None`: the tree
+            /// reads the action as a categorical input).
+            pub fn encoded(tree: Tree<f64>, encoded: Option<Encoded>) -> Result<Self, LearnerError> {
+                check_has_actions(&tree, encoded.as_ref())?;
+                let check: fn(&Tree<f64>) -> Result<(), LearnerError> = $check;
+                check(&tree)?;
+                Ok($model { tree, encoded })
+            }
+            /// The tree.
+            pub fn tree(&self) -> &Tree<f64> {
+                &self.tree
+            }
+            /// The encoding of the action's columns (`None`: categorical).
+            pub fn encoding(&self) -> Option<&Encoded> {
+                self.encoded.as_ref()
+            }
+        }
+
+        #[typetag::serde(name = $tag)]
+        impl WeakModel for $model {
+            fn predict(&self, features: &[f64], action: usize) -> f64 {
+                eval(&self.tree, self.encoded.as_ref(), features, action)
+            }
+            fn predict_actions(&self, features: &[f64], out: &mut [f64]) {
+                eval_actions(&self.tree, self.encoded.as_ref(), features, out)
+            }
+            fn predict_rows(&self, features: ArrayView2<'_, f64>, out: &mut [f64]) {
+                eval_rows(&self.tree, self.encoded.as_ref(), features, out)
+            }
+            fn check(&self, num_actions: usize, feature_dim: usize) -> Result<(), String> {
+                check_sizes(&self.tree, self.encoded.as_ref(), num_actions, feature_dim)
+            }
+        }
+    };
+}
+
+tree_model!(
+    /// A fitted [`ClassificationTree`]: a tree over `(state features, action)` with leaves in
+    /// `{-1, +1}`.
+    ClassificationTreeModel,
+    "classification_tree",
+    check_signs
+);
 
 /// A weighted CART regression tree over `(state features, action)`: a regressor.
 ///
-/// Fits the targets by weighted least squares (criterion squared error); a leaf predicts the
-/// weighted mean of its rows' targets. Rows with weight 0 are left out.
-///
-/// | parameter | default | requirement |
-/// |---|---|---|
-/// | `max_depth` | `None` (no cap) | `>= 1` when set |
-/// | `min_samples_split` | 10 | `>= 2` (rows, by count) |
-/// | `min_samples_leaf` | 1 | `>= 1` (rows, by count) |
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(default)]
+/// Fits the targets by weighted least squares (criterion squared error, the only one it
+/// accepts); a leaf predicts the weighted mean of its rows' targets. Rows with weight 0 are left
+/// out. Its options are the shared [`TreeParams`], with the criterion `squared_error` by default.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
 pub struct RegressionTree {
-    /// How far the tree grows (defaults: no depth cap, 10, 1).
-    #[serde(flatten)]
-    pub growth: Growth,
+    /// The options.
+    pub params: TreeParams,
 }
 
-impl RegressionTree {
-    /// Set the maximum depth (`None`: no cap).
-    pub fn with_max_depth(mut self, max_depth: Option<usize>) -> Self {
-        self.growth.max_depth = max_depth;
-        self
-    }
-    /// Set the fewest rows a node needs to be split.
-    pub fn with_min_samples_split(mut self, n: usize) -> Self {
-        self.growth.min_samples_split = n;
-        self
-    }
-    /// Set the fewest rows a leaf may hold.
-    pub fn with_min_samples_leaf(mut self, n: usize) -> Self {
-        self.growth.min_samples_leaf = n;
-        self
+impl Default for RegressionTree {
+    fn default() -> Self {
+        RegressionTree {
+            params: TreeParams {
+                criterion: Criterion::SquaredError,
+                ..TreeParams::default()
+            },
+        }
     }
 }
+
+tree_builders!(RegressionTree);
 
 impl ParamGuard for RegressionTree {
     fn check(&self) -> Result<(), ParamError> {
-        self.growth.check()
+        self.params.check()?;
+        if self.params.criterion != Criterion::SquaredError {
+            return Err(ParamError::new(
+                "criterion",
+                self.params.criterion,
+                "the regression tree splits by squared error only",
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -319,52 +364,17 @@ impl WeakLearner for RegressionTree {
 
     fn fit(&self, rows: &Rows<'_>) -> Result<RegressionTreeModel, LearnerError> {
         self.check()?;
-        let tree = fit_values(rows, &self.growth)?;
-        Ok(RegressionTreeModel { tree })
+        let (tree, encoded) = fit_values(rows, &self.params)?;
+        Ok(RegressionTreeModel { tree, encoded })
     }
 }
 
-/// A fitted [`RegressionTree`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(try_from = "TreeModelParts")]
-pub struct RegressionTreeModel {
-    tree: Tree<f64>,
-}
-
-impl TryFrom<TreeModelParts> for RegressionTreeModel {
-    type Error = LearnerError;
-    fn try_from(p: TreeModelParts) -> Result<Self, LearnerError> {
-        Self::new(p.tree)
-    }
-}
-
-impl RegressionTreeModel {
-    /// A model from its tree, which must read the action.
-    pub fn new(tree: Tree<f64>) -> Result<Self, LearnerError> {
-        check_has_actions(&tree)?;
-        Ok(RegressionTreeModel { tree })
-    }
-    /// The tree.
-    pub fn tree(&self) -> &Tree<f64> {
-        &self.tree
-    }
-}
-
-#[typetag::serde(name = "regression_tree")]
-impl WeakModel for RegressionTreeModel {
-    fn predict(&self, features: &[f64], action: usize) -> f64 {
-        eval(&self.tree, features, action)
-    }
-    fn predict_actions(&self, features: &[f64], out: &mut [f64]) {
-        eval_actions(&self.tree, features, out)
-    }
-    fn predict_rows(&self, features: ArrayView2<'_, f64>, out: &mut [f64]) {
-        eval_rows(&self.tree, features, out)
-    }
-    fn check(&self, num_actions: usize, feature_dim: usize) -> Result<(), String> {
-        self.tree.check_sizes(num_actions, feature_dim)
-    }
-}
+tree_model!(
+    /// A fitted [`RegressionTree`].
+    RegressionTreeModel,
+    "regression_tree",
+    |_| Ok(())
+);
 
 /// A decision stump: one split on a state feature or on the action (a depth-1 tree).
 ///
@@ -372,61 +382,54 @@ impl WeakModel for RegressionTreeModel {
 /// outputs in `{-1, +1}`, like the paper's trees (the booster then projects on signs); with
 /// [`Criterion::SquaredError`] it is a **regressor** whose two leaves are weighted means. The
 /// stump splits whenever it has at least two rows and a split leaving `min_samples_leaf` rows
-/// on each side (there is no `min_samples_split`: a stump that refused to split would be a
-/// constant).
-///
-/// | parameter | default | requirement |
-/// |---|---|---|
-/// | `criterion` | [`Criterion::Gini`] | any |
-/// | `min_samples_leaf` | 1 | `>= 1` (rows, by count) |
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(default)]
+/// (and `min_weight_fraction_leaf` of the weight) on each side: its [`TreeParams`] have
+/// `max_depth = 1` and `min_samples_split = 2`, and it refuses other values (a stump that refused
+/// to split would be a constant).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
 pub struct Stump {
-    /// Gini or entropy (a classifier) or squared error (a regressor). Default gini.
-    pub criterion: Criterion,
-    /// The fewest rows each side may hold. Default 1.
-    pub min_samples_leaf: usize,
+    /// The options (`max_depth` 1 and `min_samples_split` 2, fixed).
+    pub params: TreeParams,
 }
 
 impl Default for Stump {
     fn default() -> Self {
         Stump {
-            criterion: Criterion::Gini,
-            min_samples_leaf: 1,
+            params: TreeParams {
+                max_depth: Some(1),
+                min_samples_split: 2,
+                ..TreeParams::default()
+            },
         }
     }
 }
 
+tree_builders!(Stump);
+
 impl Stump {
     /// A regression stump (criterion squared error).
     pub fn regressor() -> Self {
-        Stump {
-            criterion: Criterion::SquaredError,
-            ..Stump::default()
-        }
-    }
-    /// Set the criterion.
-    pub fn with_criterion(mut self, criterion: Criterion) -> Self {
-        self.criterion = criterion;
-        self
-    }
-    /// Set the fewest rows each side may hold.
-    pub fn with_min_samples_leaf(mut self, n: usize) -> Self {
-        self.min_samples_leaf = n;
-        self
-    }
-    fn growth(&self) -> Growth {
-        Growth {
-            max_depth: Some(1),
-            min_samples_split: 2,
-            min_samples_leaf: self.min_samples_leaf,
-        }
+        Stump::default().with_criterion(Criterion::SquaredError)
     }
 }
 
 impl ParamGuard for Stump {
     fn check(&self) -> Result<(), ParamError> {
-        self.growth().check()
+        if self.params.max_depth != Some(1) {
+            return Err(ParamError::new(
+                "max_depth",
+                format!("{:?}", self.params.max_depth),
+                "a stump has depth 1",
+            ));
+        }
+        if self.params.min_samples_split != 2 {
+            return Err(ParamError::new(
+                "min_samples_split",
+                self.params.min_samples_split,
+                "a stump splits any node of at least 2 rows",
+            ));
+        }
+        self.params.check()
     }
 }
 
@@ -434,64 +437,34 @@ impl WeakLearner for Stump {
     type Model = StumpModel;
 
     fn is_classifier(&self) -> bool {
-        self.criterion.is_classification()
+        self.params.criterion.is_classification()
     }
 
     fn fit(&self, rows: &Rows<'_>) -> Result<StumpModel, LearnerError> {
         self.check()?;
-        let tree = if self.is_classifier() {
-            fit_signs(rows, &self.growth(), self.criterion)?
+        let (tree, encoded) = if self.is_classifier() {
+            fit_signs(rows, &self.params)?
         } else {
-            fit_values(rows, &self.growth())?
+            fit_values(rows, &self.params)?
         };
-        Ok(StumpModel { tree })
+        Ok(StumpModel { tree, encoded })
     }
 }
 
-/// A fitted [`Stump`]: a tree of depth at most 1.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(try_from = "TreeModelParts")]
-pub struct StumpModel {
-    tree: Tree<f64>,
+/// `Ok(())` when `tree` has depth at most 1.
+fn check_stump(tree: &Tree<f64>) -> Result<(), LearnerError> {
+    if tree.depth() > 1 {
+        return Err(LearnerError::Model(format!(
+            "a stump has depth at most 1, this tree has depth {}",
+            tree.depth()
+        )));
+    }
+    Ok(())
 }
 
-impl TryFrom<TreeModelParts> for StumpModel {
-    type Error = LearnerError;
-    fn try_from(p: TreeModelParts) -> Result<Self, LearnerError> {
-        Self::new(p.tree)
-    }
-}
-
-impl StumpModel {
-    /// A model from its tree, which must read the action and have depth at most 1.
-    pub fn new(tree: Tree<f64>) -> Result<Self, LearnerError> {
-        check_has_actions(&tree)?;
-        if tree.depth() > 1 {
-            return Err(LearnerError::Model(format!(
-                "a stump has depth at most 1, this tree has depth {}",
-                tree.depth()
-            )));
-        }
-        Ok(StumpModel { tree })
-    }
-    /// The tree.
-    pub fn tree(&self) -> &Tree<f64> {
-        &self.tree
-    }
-}
-
-#[typetag::serde(name = "stump")]
-impl WeakModel for StumpModel {
-    fn predict(&self, features: &[f64], action: usize) -> f64 {
-        eval(&self.tree, features, action)
-    }
-    fn predict_actions(&self, features: &[f64], out: &mut [f64]) {
-        eval_actions(&self.tree, features, out)
-    }
-    fn predict_rows(&self, features: ArrayView2<'_, f64>, out: &mut [f64]) {
-        eval_rows(&self.tree, features, out)
-    }
-    fn check(&self, num_actions: usize, feature_dim: usize) -> Result<(), String> {
-        self.tree.check_sizes(num_actions, feature_dim)
-    }
-}
+tree_model!(
+    /// A fitted [`Stump`]: a tree of depth at most 1.
+    StumpModel,
+    "stump",
+    check_stump
+);

@@ -258,7 +258,7 @@ pub fn summarize(args: SummarizeArgs) -> rcal::Result<()> {
     let summary = experiments::summarize(&args.dirs, &out)?;
     print!("{}", summary.table());
     eprintln!(
-        "merged {} runs from {} folder(s) into {}: config.json, summary.json, table.txt, plots (svg, png)",
+        "merged {} runs from {} folder(s) into {}: config.json, summary.json, paired.json, table.txt, plots (svg, png)",
         summary.finished_runs,
         args.dirs.len(),
         out.display()
@@ -400,7 +400,7 @@ impl Progress {
             );
         }
         eprintln!(
-            "outputs in {}: runs.jsonl, config.json, summary.json, table.txt, plots (svg, png)",
+            "outputs in {}: runs.jsonl, config.json, summary.json, paired.json, table.txt, plots (svg, png)",
             options.out.display()
         );
     }

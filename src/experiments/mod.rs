@@ -63,7 +63,9 @@
 //! - `runs.jsonl`: one [`RunRecord`] per finished run, appended and flushed as each run ends. A
 //!   restarted experiment reads it, skips the runs it holds (a truncated last line, left by a
 //!   kill, is dropped) and runs the rest.
-//! - `summary.json` ([`Summary`]), `table.txt` (the table, also returned by [`Summary::table`]),
+//! - `paired.json` ([`Paired`]): for each pair of series and `H_E`, the mean and standard
+//!   error of the paired difference of `T` over the datasets both ran, and win counts.
+//! - `summary.json` ([`Summary`], with `sem` in every row), `table.txt` (the table, also returned by [`Summary::table`]),
 //!   and the plots `mean_t`, `std_vs_mean` (and `sweep` when there are sweeps), each as `.svg` and
 //!   `.png` ([`plot`]).
 //!
@@ -80,6 +82,7 @@
 
 mod config;
 mod environment;
+mod paired;
 mod plan;
 pub mod plot;
 mod records;
@@ -91,6 +94,7 @@ pub use config::{
     Preset, Shard, Sweep, parse_assignment, parse_value,
 };
 pub use environment::{Environment, StandardEnvironment, dataset};
+pub use paired::{Paired, PairedRow};
 pub use plan::{Applicability, Builder, Plan, RunKey, Series};
 pub use records::RunRecord;
 pub use runner::{Experiment, Observer, PlanInfo, RunOptions, run};

@@ -1,5 +1,6 @@
 //! The figures of an experiment, as SVG and PNG, drawn with plotters and a bundled font (no
-//! system library): mean `T` against `H_E` (the paper's figures 1a, 2a, 3, 5), mean `T` against
+//! system library): mean `T` against `H_E` with a band of `+- 1.96 sem` around each line (the
+//! paper's figures 1a, 2a, 3, 5), mean `T` against
 //! its standard deviation (figures 1b, 2b, 4a, 6b), and for sweeps mean `T` against the swept
 //! value (figures 4b, 6a).
 //!
@@ -47,6 +48,9 @@ pub struct Line {
     pub points: Vec<(f64, f64)>,
     /// Drawn dashed (a reference line).
     pub dashed: bool,
+    /// A shaded band `(x, low, high)` around the line (empty: none): `mean +- 1.96 sem` on the
+    /// mean-`T` chart.
+    pub band: Vec<(f64, f64, f64)>,
 }
 
 /// A chart: a title, axis names, lines; `x_labels` makes the x axis categorical (position `i`
@@ -107,6 +111,13 @@ pub fn charts(summary: &Summary) -> Vec<(&'static str, Chart)> {
                     .map(|r| (r.h_e as f64, r.mean_t.unwrap_or(0.0)))
                     .collect(),
                 dashed: false,
+                band: rows_of(l)
+                    .iter()
+                    .filter_map(|r| {
+                        let (m, e) = (r.mean_t?, 1.96 * r.sem?);
+                        Some((r.h_e as f64, m - e, m + e))
+                    })
+                    .collect(),
             })
             .collect(),
         x_labels: None,
@@ -124,6 +135,7 @@ pub fn charts(summary: &Summary) -> Vec<(&'static str, Chart)> {
                     .map(|r| (r.std_t.unwrap_or(0.0), r.mean_t.unwrap_or(0.0)))
                     .collect(),
                 dashed: false,
+                band: Vec::new(),
             })
             .collect(),
         x_labels: None,
@@ -162,6 +174,7 @@ fn sweep_chart(summary: &Summary, key: &str, values: &[Value]) -> Chart {
                 label,
                 points,
                 dashed,
+                band: Vec::new(),
             }),
         }
     }
@@ -254,7 +267,11 @@ fn draw<DB: DrawingBackend>(
         Some(l) => (-0.5, l.len().max(1) as f64 - 0.5),
         None => bounds(points().map(|p| p.0), chart.x_desc.starts_with("std")),
     };
-    let (y0, y1) = bounds(points().map(|p| p.1), true);
+    let band_ys = chart
+        .lines
+        .iter()
+        .flat_map(|l| l.band.iter().flat_map(|b| [b.1, b.2]));
+    let (y0, y1) = bounds(points().map(|p| p.1).chain(band_ys), true);
     let mut c = ChartBuilder::on(&plot_area)
         .caption(&chart.title, ("sans-serif", 24))
         .margin(18)
@@ -286,6 +303,19 @@ fn draw<DB: DrawingBackend>(
         mesh.x_label_formatter(&numeric);
     }
     mesh.draw().map_err(s)?;
+    // The bands first, so that every line is drawn over them.
+    for (i, line) in chart.lines.iter().enumerate() {
+        if line.band.len() >= 2 {
+            let color = COLORS[i % COLORS.len()];
+            let mut outline: Vec<(f64, f64)> = line.band.iter().map(|b| (b.0, b.2)).collect();
+            outline.extend(line.band.iter().rev().map(|b| (b.0, b.1)));
+            c.draw_series(std::iter::once(Polygon::new(
+                outline,
+                color.mix(0.15).filled(),
+            )))
+            .map_err(s)?;
+        }
+    }
     for (i, line) in chart.lines.iter().enumerate() {
         let color = COLORS[i % COLORS.len()];
         let style = color.stroke_width(2);

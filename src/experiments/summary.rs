@@ -100,6 +100,8 @@ pub struct SummaryRow {
     pub mean_t: Option<f64>,
     /// Their standard deviation (population: divided by their number, as in the paper).
     pub std_t: Option<f64>,
+    /// The standard error of the mean, `std_t / sqrt(runs)`.
+    pub sem: Option<f64>,
     /// The successful runs.
     pub runs: usize,
     /// The failed runs (their errors are in `runs.jsonl`).
@@ -205,6 +207,7 @@ impl Summary {
                     h_e,
                     mean_t,
                     std_t,
+                    sem: std_t.map(|s| s / (ts.len() as f64).sqrt()),
                     runs: ts.len(),
                     failed: cell.len() - ts.len(),
                 });
@@ -304,7 +307,7 @@ fn series_key(algorithm: &str, sweep: &Map<String, Value>) -> String {
 }
 
 /// Mean and population standard deviation (`None` for no values).
-fn mean_std(ts: &[f64]) -> (Option<f64>, Option<f64>) {
+pub(crate) fn mean_std(ts: &[f64]) -> (Option<f64>, Option<f64>) {
     if ts.is_empty() {
         return (None, None);
     }
@@ -338,6 +341,10 @@ pub(crate) fn write_outputs(
 ) -> Result<Summary> {
     let summary = Summary::from_records(manifest, records)?;
     write_json(&dir.join("summary.json"), &summary)?;
+    write_json(
+        &dir.join("paired.json"),
+        &super::paired::Paired::from_records(manifest, records),
+    )?;
     write_atomic(&dir.join("table.txt"), summary.table().as_bytes())?;
     super::plot::write_plots(&summary, dir)?;
     Ok(summary)

@@ -52,6 +52,18 @@ pub enum Error {
     /// An invalid experiment, or output files that cannot be used.
     #[error(transparent)]
     Experiment(#[from] ExperimentError),
+    /// A count over its documented limit ([`crate::limits`]).
+    #[error(transparent)]
+    Limit(#[from] crate::limits::LimitError),
+    /// A file that could not be read (or is over the size limit).
+    #[error(transparent)]
+    Read(#[from] crate::limits::ReadError),
+    /// An output file that cannot be written safely ([`crate::outfile`]).
+    #[error(transparent)]
+    Output(#[from] crate::outfile::OutputError),
+    /// A folder in use by another process ([`crate::lock`]).
+    #[error(transparent)]
+    Lock(#[from] crate::lock::LockError),
     /// A file could not be read or written.
     #[error("{path}: {source}")]
     Io {

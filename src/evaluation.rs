@@ -1,10 +1,16 @@
 //! The paper's criterion `T`: the relative loss of value of a learned policy.
 //!
-//! `T = E_rho[V^{pi_E} - V^{pi_A}] / E_rho[V^{pi_E}]` with `rho` uniform over states and exact
-//! values under the true reward: 0 is the expert, larger is worse (it can exceed 1).
+//! `T = E_rho[V^{pi_E} - V^{pi_A}] / |E_rho[V^{pi_E}]|` with `rho` uniform over states and exact
+//! values under the true reward: 0 is the expert, larger is worse (it can exceed 1), on every MDP
+//! (the absolute value is the paper's denominator on its MDPs, whose values are positive, and
+//! keeps the sign right on a user's MDP with negative values). `T` is refused when
+//! `|E_rho[V^{pi_E}]| < 1e-12 * max(1, max |R|)` (algorithms.md).
 
 use crate::mdp::SparseMdp;
 use crate::solve::{self, EvaluationOptions, PolicyIterationOptions, Solution, SolveError};
+
+/// `T` is refused when `|E_rho[V^{pi_E}]|` is below this times `max(1, max |R|)`.
+pub const CRITERION_FLOOR: f64 = 1e-12;
 
 /// An MDP with its expert, solved once, that scores learned policies by `T`.
 #[derive(Debug, Clone)]
@@ -65,7 +71,7 @@ impl<'a> Evaluator<'a> {
     /// Errors when the expert's mean value is 0 (`T` is then undefined) or the evaluation fails.
     pub fn criterion(&self, policy: &[usize]) -> Result<f64, SolveError> {
         self.check_defined()?;
-        Ok((self.expert_mean - self.mean_value(policy)?) / self.expert_mean)
+        Ok((self.expert_mean - self.mean_value(policy)?) / self.expert_mean.abs())
     }
 
     /// `E_rho[V^{pi}]` of a stochastic policy given by pair-indexed weights
@@ -82,14 +88,27 @@ impl<'a> Evaluator<'a> {
     /// The criterion `T` of a stochastic policy given by pair-indexed weights.
     pub fn stochastic_criterion(&self, weights: &[f64]) -> Result<f64, SolveError> {
         self.check_defined()?;
-        Ok((self.expert_mean - self.stochastic_mean_value(weights)?) / self.expert_mean)
+        Ok((self.expert_mean - self.stochastic_mean_value(weights)?) / self.expert_mean.abs())
+    }
+
+    /// `true` when `T` is defined: `|E_rho[V^{pi_E}]| >= 1e-12 * max(1, max |R|)`.
+    pub fn criterion_defined(&self) -> bool {
+        self.check_defined().is_ok()
     }
 
     fn check_defined(&self) -> Result<(), SolveError> {
-        if self.expert_mean == 0.0 {
-            return Err(SolveError::Policy(
-                "the criterion T is undefined: the expert's mean value is 0".into(),
-            ));
+        let rmax = self
+            .mdp
+            .rewards()
+            .iter()
+            .fold(0.0f64, |m, r| m.max(r.abs()));
+        let floor = CRITERION_FLOOR * rmax.max(1.0);
+        if !(self.expert_mean.abs() >= floor) {
+            return Err(SolveError::Policy(format!(
+                "the criterion T is undefined: the expert's mean value {} is below {} in absolute value (1e-12 * max(1, max |R|))",
+                crate::limits::number(self.expert_mean),
+                crate::limits::number(floor)
+            )));
         }
         Ok(())
     }

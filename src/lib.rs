@@ -21,6 +21,9 @@
 //! | [`evaluation`] | the paper's criterion `T` |
 //! | [`experiments`] | the paper's experiments and sweeps: parallel, resumable, sharded runs; summary, table, plots |
 //! | [`rng`] | seeded, portable random streams (ChaCha) |
+//! | [`limits`] | the documented limits on sizes, checked products, bounded reads, the spelling of numbers in errors |
+//! | [`outfile`] | safe output files: temporary file and rename, regular files only, never an input |
+//! | [`lock`] | the advisory lock of an experiment folder |
 //! | [`params`] | checked hyper-parameters |
 //!
 //! ## References
@@ -38,7 +41,10 @@ pub mod error;
 pub mod evaluation;
 pub mod experiments;
 pub mod learners;
+pub mod limits;
+pub mod lock;
 pub mod mdp;
+pub mod outfile;
 pub mod params;
 pub mod policy;
 pub mod rng;

@@ -4,6 +4,8 @@
 //! when an algorithm is fitted, through [`ParamGuard::check`], so that no path reaches an
 //! algorithm with an invalid value (the pattern of linfa's `ParamGuard`).
 
+use crate::limits::number;
+
 /// A parameter was out of range, non-finite or inconsistent with another.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("invalid parameter `{name}` = {value}: {reason}")]
@@ -27,6 +29,16 @@ impl ParamError {
     }
 }
 
+impl From<crate::limits::LimitError> for ParamError {
+    fn from(e: crate::limits::LimitError) -> Self {
+        ParamError::new(
+            e.what,
+            e.value,
+            format!("is over the limit of {}{}", e.limit, e.unit),
+        )
+    }
+}
+
 /// Parameters that can check themselves.
 pub trait ParamGuard {
     /// `Ok(())` when every parameter is valid, else the first invalid one.
@@ -38,7 +50,7 @@ pub fn non_negative(name: &str, value: f64) -> Result<(), ParamError> {
     if value.is_finite() && value >= 0.0 {
         Ok(())
     } else {
-        Err(ParamError::new(name, value, "must be a finite number >= 0"))
+        Err(ParamError::new(name, number(value), "must be a finite number >= 0"))
     }
 }
 
@@ -47,7 +59,7 @@ pub fn positive(name: &str, value: f64) -> Result<(), ParamError> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(ParamError::new(name, value, "must be a finite number > 0"))
+        Err(ParamError::new(name, number(value), "must be a finite number > 0"))
     }
 }
 
@@ -60,12 +72,25 @@ pub fn at_least_one(name: &str, value: usize) -> Result<(), ParamError> {
     }
 }
 
+/// `Ok(())` if `1 <= value <= max` (a count with a documented limit, see [`crate::limits`]).
+pub fn count_at_most(name: &str, value: usize, max: usize) -> Result<(), ParamError> {
+    if (1..=max).contains(&value) {
+        Ok(())
+    } else {
+        Err(ParamError::new(
+            name,
+            value,
+            format!("must be between 1 and {max} (the limit)"),
+        ))
+    }
+}
+
 /// `Ok(())` if `gamma` is a discount factor in `[0, 1)`.
 pub fn discount(name: &str, gamma: f64) -> Result<(), ParamError> {
     if gamma.is_finite() && (0.0..1.0).contains(&gamma) {
         Ok(())
     } else {
-        Err(ParamError::new(name, gamma, "must be in [0, 1)"))
+        Err(ParamError::new(name, number(gamma), "must be in [0, 1)"))
     }
 }
 
@@ -82,6 +107,17 @@ mod tests {
         assert!(at_least_one("rounds", 0).is_err());
         assert!(discount("gamma", 1.0).is_err());
         assert!(discount("gamma", 0.99).is_ok());
+        assert_eq!(
+            positive("ridge", f64::NAN).unwrap_err().to_string(),
+            "invalid parameter `ridge` = NaN: must be a finite number > 0"
+        );
+        assert_eq!(
+            discount("gamma", 1e300).unwrap_err().to_string(),
+            "invalid parameter `gamma` = 1e300: must be in [0, 1)"
+        );
+        assert!(count_at_most("rounds", 100_001, 100_000).is_err());
+        assert!(count_at_most("rounds", 0, 100_000).is_err());
+        assert!(count_at_most("rounds", 100_000, 100_000).is_ok());
         let e = positive("ridge", -2.0).unwrap_err();
         assert_eq!(
             e.to_string(),

@@ -219,14 +219,21 @@ impl FittedModel {
         })
     }
 
-    /// Write the model to `path` as JSON.
+    /// Write the model to `path` as JSON, safely ([`crate::outfile`]).
     pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
-        std::fs::write(path.as_ref(), self.to_json()?).map_err(|e| Error::io(path, e))
+        crate::outfile::write(path, self.to_json()?.as_bytes())?;
+        Ok(())
     }
 
     /// Read a model saved by [`save`](Self::save).
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
-        let text = std::fs::read_to_string(path.as_ref()).map_err(|e| Error::io(&path, e))?;
+        let text = crate::limits::read_text(path.as_ref(), crate::limits::MAX_FILE_BYTES)?;
+        if let Some(message) = crate::limits::json_shape(&text, "an object") {
+            return Err(Error::Other(format!(
+                "{}: not a model: {message}",
+                path.as_ref().display()
+            )));
+        }
         Self::from_json(&text).map_err(|e| match e {
             Error::Json { source, .. } => Error::Json {
                 context: format!("{}", path.as_ref().display()),

@@ -327,7 +327,7 @@ impl Rcal {
                 if overrides.contains_key("lambda") && params.lambda != 0.0 {
                     return Err(ParamError::new(
                         "lambda",
-                        params.lambda,
+                        crate::limits::number(params.lambda),
                         "boosted classification is RCAL with lambda = 0 (use the `rcal` algorithm to set lambda)",
                     )
                     .into());

@@ -55,7 +55,11 @@ impl ParamGuard for AldParams {
     fn check(&self) -> Result<(), ParamError> {
         for (name, v) in [("nu", self.nu), ("cutoff", self.cutoff)] {
             if !(v.is_finite() && (0.0..1.0).contains(&v)) {
-                return Err(ParamError::new(name, v, "must be in [0, 1)"));
+                return Err(ParamError::new(
+                    name,
+                    crate::limits::number(v),
+                    "must be in [0, 1)",
+                ));
             }
         }
         Ok(())

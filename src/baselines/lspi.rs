@@ -107,7 +107,7 @@ impl ParamGuard for Lspi {
     fn check(&self) -> Result<(), ParamError> {
         params::non_negative("ridge", self.ridge)?;
         params::positive("tolerance", self.tolerance)?;
-        params::at_least_one("iterations", self.max_iterations)
+        params::count_at_most("iterations", self.max_iterations, crate::limits::MAX_ROUNDS)
     }
 }
 

@@ -68,7 +68,7 @@ impl Default for RelativeEntropy {
 impl ParamGuard for RelativeEntropy {
     fn check(&self) -> Result<(), ParamError> {
         self.features.check()?;
-        params::at_least_one("iterations", self.iterations)?;
+        params::count_at_most("iterations", self.iterations, crate::limits::MAX_ROUNDS)?;
         params::positive("step", self.step)?;
         params::non_negative("eps", self.eps)?;
         params::non_negative("gradient_tolerance", self.gradient_tolerance)

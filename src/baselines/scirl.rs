@@ -67,7 +67,7 @@ impl Default for Scirl {
 impl ParamGuard for Scirl {
     fn check(&self) -> Result<(), ParamError> {
         self.features.check()?;
-        params::at_least_one("iterations", self.iterations)?;
+        params::count_at_most("iterations", self.iterations, crate::limits::MAX_ROUNDS)?;
         params::positive("step", self.step)
     }
 }

@@ -154,7 +154,7 @@ impl Default for BoostParams {
 impl ParamGuard for BoostParams {
     fn check(&self) -> Result<(), ParamError> {
         crate::params::non_negative("lambda", self.lambda)?;
-        crate::params::at_least_one("rounds", self.rounds)?;
+        crate::params::count_at_most("rounds", self.rounds, crate::limits::MAX_ROUNDS)?;
         if let Some(g) = self.gamma {
             crate::params::discount("gamma", g)?;
         }

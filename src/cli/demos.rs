@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 
-use rcal::data::{sample_trajectories, write_demos};
+use rcal::data::{sample_trajectories_with, write_transition};
 use rcal::policy::UniformPolicy;
 
 use super::select::EnvArgs;
@@ -44,29 +44,49 @@ pub struct DemosArgs {
 pub fn run(args: DemosArgs) -> rcal::Result<()> {
     rcal::params::at_least_one("trajectories", args.trajectories)?;
     rcal::params::at_least_one("length", args.length)?;
+    let total = rcal::limits::product(
+        &[
+            ("--trajectories", args.trajectories),
+            ("--length", args.length),
+        ],
+        rcal::limits::MAX_TRANSITIONS,
+        "transitions",
+    )?;
+    rcal::outfile::check_target(&args.output)?;
+    if let Some(mdp) = &args.env.mdp {
+        rcal::outfile::check_not_input(&args.output, &[mdp])?;
+    }
     let mdp = args.env.load()?;
     let mut rng = rcal::rng::seeded(args.seed);
-    let transitions = match args.policy {
-        PolicyName::Expert => {
-            let expert = rcal::solve::policy_iteration(&mdp, &Default::default())?;
-            let pi = rcal::policy::DeterministicPolicy::new(expert.policy, mdp.num_actions())
-                .map_err(|e| rcal::Error::Other(e.to_string()))?;
-            sample_trajectories(&mdp, &pi, args.trajectories, args.length, 0, &mut rng)
-        }
-        PolicyName::Random => {
-            let pi = UniformPolicy {
-                num_actions: mdp.num_actions(),
-            };
-            sample_trajectories(&mdp, &pi, args.trajectories, args.length, 0, &mut rng)
+    // Streamed into the temporary file as they are drawn; renamed over the target at the end.
+    let mut file = rcal::outfile::AtomicFile::create(&args.output)?;
+    let written = {
+        let out = file.writer();
+        let mut sink = |t: rcal::data::Transition| write_transition(out, &t);
+        match args.policy {
+            PolicyName::Expert => {
+                let expert = rcal::solve::policy_iteration(&mdp, &Default::default())?;
+                let pi = rcal::policy::DeterministicPolicy::new(expert.policy, mdp.num_actions())
+                    .map_err(|e| rcal::Error::Other(e.to_string()))?;
+                let (n, l) = (args.trajectories, args.length);
+                sample_trajectories_with(&mdp, &pi, n, l, 0, &mut rng, &mut sink)
+            }
+            PolicyName::Random => {
+                let pi = UniformPolicy {
+                    num_actions: mdp.num_actions(),
+                };
+                let (n, l) = (args.trajectories, args.length);
+                sample_trajectories_with(&mdp, &pi, n, l, 0, &mut rng, &mut sink)
+            }
         }
     };
-    write_demos(&args.output, &transitions)?;
-    eprintln!(
-        "wrote {} transitions ({} trajectories of {}) to {}",
-        transitions.len(),
+    written.map_err(|e| rcal::Error::io(&args.output, e))?;
+    file.commit()?;
+    super::note(format_args!(
+        "wrote {total} transitions ({} trajectories of {}) to {}",
         args.trajectories,
         args.length,
         args.output.display()
-    );
+    ));
     Ok(())
 }

@@ -144,8 +144,7 @@ pub fn run(command: EnvCommand) -> rcal::Result<()> {
                     info
                 }
             };
-            println!("{line}");
-            Ok(())
+            super::print_line(line)
         }
     }
 }
@@ -156,10 +155,11 @@ fn describe(mdp: &SparseMdp) -> rcal::Result<Value> {
     let uniform = solve::uniform_weights(mdp);
     let random_value = evaluator.stochastic_mean_value(&uniform)?;
     let expert_value = evaluator.expert_value();
-    let random_t = if expert_value == 0.0 {
-        Value::Null
+    // The criterion of algorithms.md (`null` where it is undefined).
+    let random_t = if evaluator.criterion_defined() {
+        json!((expert_value - random_value) / expert_value.abs())
     } else {
-        json!((expert_value - random_value) / expert_value)
+        Value::Null
     };
     Ok(json!({
         "num_states": mdp.num_states(),

@@ -173,7 +173,7 @@ fn configure(args: &ExperimentArgs) -> rcal::Result<(ExperimentConfig, RunOption
         set("rounds", Value::from(r), "--rounds")?;
     }
     if let Some(l) = args.lambda {
-        set("lambda", Value::from(l), "--lambda")?;
+        set("lambda", super::select::finite("--lambda", l)?, "--lambda")?;
     }
     for s in &args.set {
         let (k, v) = experiments::parse_assignment(s, "--set")?;
@@ -204,18 +204,19 @@ pub fn run(args: ExperimentArgs) -> rcal::Result<()> {
     if options.threads == Some(0) {
         return Err(invalid("--threads must be at least 1".into()));
     }
+    if let Some(t) = options.threads {
+        rcal::limits::at_most("--threads", t, rcal::limits::MAX_THREADS, "threads")?;
+    }
     if args.dry_run {
         let plan = experiments::Experiment::new(config.clone()).plan()?;
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&config).expect("serialises")
-        );
+        let mut text = serde_json::to_string_pretty(&config).expect("serialises");
+        text.push('\n');
         for s in plan.series() {
-            println!("series: {}", s.label());
+            text.push_str(&format!("series: {}\n", s.label()));
         }
         for a in &plan.applies {
-            println!(
-                "{} `{}` applies to {}{}",
+            text.push_str(&format!(
+                "{} `{}` applies to {}{}\n",
                 if a.swept { "sweep" } else { "parameter" },
                 a.key,
                 a.algorithms.join(", "),
@@ -224,19 +225,18 @@ pub fn run(args: ExperimentArgs) -> rcal::Result<()> {
                 } else {
                     format!(" (fixed in {})", a.fixed.join(", "))
                 }
-            );
+            ));
         }
-        println!(
-            "{} runs; output folder {}",
+        text.push_str(&format!(
+            "{} runs; output folder {}\n",
             plan.total_runs(),
             options.out.display()
-        );
-        return Ok(());
+        ));
+        return super::print(&text);
     }
     let progress = Progress::default();
     let summary = experiments::run(&config, &options, &progress)?;
-    progress.finish(&summary, &options);
-    Ok(())
+    progress.finish(&summary, &options)
 }
 
 /// Run `rcal summarize`.
@@ -251,7 +251,7 @@ pub fn summarize(args: SummarizeArgs) -> rcal::Result<()> {
         }
     };
     let summary = experiments::summarize(&args.dirs, &out)?;
-    print!("{}", summary.table());
+    super::print(&summary.table())?;
     eprintln!(
         "merged {} runs from {} folder(s) into {}: config.json, summary.json, table.txt, plots (svg, png)",
         summary.finished_runs,
@@ -373,11 +373,11 @@ impl Observer for Progress {
 }
 
 impl Progress {
-    fn finish(&self, summary: &Summary, options: &RunOptions) {
+    fn finish(&self, summary: &Summary, options: &RunOptions) -> rcal::Result<()> {
         if let Some(bar) = self.bar.get() {
             bar.finish_and_clear();
         }
-        print!("{}", summary.table());
+        let printed = super::print(&summary.table());
         let failed = self.failed.load(Ordering::SeqCst);
         if failed > SHOWN_FAILURES {
             eprintln!("warning: {failed} runs failed in all (see `error` in runs.jsonl)");
@@ -398,5 +398,15 @@ impl Progress {
             "outputs in {}: runs.jsonl, config.json, summary.json, table.txt, plots (svg, png)",
             options.out.display()
         );
+        printed?;
+        if summary.failed_runs > 0 {
+            return Err(invalid(format!(
+                "{} of {} runs failed (their errors are in {}): rerun the same command to retry them",
+                summary.failed_runs,
+                summary.finished_runs,
+                options.out.join("runs.jsonl").display()
+            )));
+        }
+        Ok(())
     }
 }

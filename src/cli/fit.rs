@@ -9,7 +9,7 @@ use rcal::algorithms::{FittedModel, Task, build};
 use rcal::data::{Demonstrations, read_demos};
 use rcal::evaluation::Evaluator;
 
-use super::select::EnvArgs;
+use super::select::{EnvArgs, finite};
 
 /// `rcal fit` arguments.
 #[derive(Debug, Clone, Args)]
@@ -68,7 +68,7 @@ pub struct FitArgs {
 fn overrides(args: &FitArgs) -> rcal::Result<Map<String, Value>> {
     let mut map = Map::new();
     if let Some(l) = args.lambda {
-        map.insert("lambda".into(), Value::from(l));
+        map.insert("lambda".into(), finite("--lambda", l)?);
     }
     if let Some(t) = args.rounds {
         map.insert("rounds".into(), Value::from(t));
@@ -83,10 +83,10 @@ fn overrides(args: &FitArgs) -> rcal::Result<Map<String, Value>> {
         map.insert("features".into(), Value::from(f.clone()));
     }
     if let Some(r) = args.ridge {
-        map.insert("ridge".into(), Value::from(r));
+        map.insert("ridge".into(), finite("--ridge", r)?);
     }
     if let Some(n) = args.nu {
-        map.insert("nu".into(), Value::from(n));
+        map.insert("nu".into(), finite("--nu", n)?);
     }
     if let Some(n) = args.iterations {
         map.insert("iterations".into(), Value::from(n));
@@ -95,7 +95,7 @@ fn overrides(args: &FitArgs) -> rcal::Result<Map<String, Value>> {
         let (k, v) = kv
             .split_once('=')
             .ok_or_else(|| rcal::Error::Other(format!("--set {kv}: expected NAME=VALUE")))?;
-        let value = serde_json::from_str(v).unwrap_or_else(|_| Value::from(v));
+        let value = rcal::experiments::parse_value(v.trim(), kv)?;
         map.insert(k.trim().to_string(), value);
     }
     Ok(map)
@@ -104,6 +104,14 @@ fn overrides(args: &FitArgs) -> rcal::Result<Map<String, Value>> {
 /// Run `rcal fit`.
 pub fn run_fit(args: FitArgs) -> rcal::Result<()> {
     let apprentice = build(&args.algorithm, &overrides(&args)?)?;
+    // Refuse a bad output before the fit, not after it.
+    rcal::outfile::check_target(&args.output)?;
+    let inputs: Vec<&std::path::Path> = [Some(&args.demos), args.dynamics.as_ref(), args.env.mdp.as_ref()]
+        .into_iter()
+        .flatten()
+        .map(PathBuf::as_path)
+        .collect();
+    rcal::outfile::check_not_input(&args.output, &inputs)?;
     let mdp = args.env.load()?;
     let (ns, na) = (mdp.num_states(), mdp.num_actions());
     let expert = read_demos(&args.demos, ns, na)?;
@@ -176,11 +184,10 @@ pub fn run_evaluate(args: EvaluateArgs) -> rcal::Result<()> {
     let t = evaluator.criterion(policy.actions())?;
     // in this order: {"t": ..., "value": ..., "expert_value": ...}
     let num = |x: f64| serde_json::to_string(&x).expect("a number serialises");
-    println!(
+    super::print_line(format_args!(
         "{{\"t\": {}, \"value\": {}, \"expert_value\": {}}}",
         num(t),
         num(value),
         num(evaluator.expert_value())
-    );
-    Ok(())
+    ))
 }

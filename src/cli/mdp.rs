@@ -1,6 +1,5 @@
 //! `rcal mdp ...`
 
-use std::io::Write as _;
 use std::path::PathBuf;
 
 use clap::{Subcommand, ValueEnum};
@@ -93,10 +92,7 @@ pub fn run(command: MdpCommand) -> rcal::Result<()> {
             };
             let mut line = solution_line(&solution.values, &solution.policy, solution.iterations);
             line.push('\n');
-            let mut out = std::io::stdout().lock();
-            out.write_all(line.as_bytes())
-                .and_then(|()| out.flush())
-                .map_err(|e| rcal::Error::io("<stdout>", e))
+            super::print(&line)
         }
     }
 }

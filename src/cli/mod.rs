@@ -5,6 +5,16 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+/// `eprintln!` that never panics (a closed stderr is ignored): see [`output::note`].
+macro_rules! eprintln {
+    () => { $crate::cli::output::note(format_args!("")) };
+    ($($arg:tt)*) => { $crate::cli::output::note(format_args!($($arg)*)) };
+}
+
+mod output;
+
+pub(crate) use output::{note, print, print_line};
+
 mod demos;
 mod env;
 mod experiment;
@@ -56,6 +66,7 @@ pub fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if output::is_broken_pipe(&e) => ExitCode::from(output::BROKEN_PIPE_STATUS),
         Err(e) => {
             eprintln!("error: {}", one_line(&e.to_string()));
             ExitCode::FAILURE

@@ -9,6 +9,18 @@ use clap::{Args, ValueEnum};
 
 use rcal::env::{Garnet, GarnetParams, Highway};
 use rcal::mdp::SparseMdp;
+use serde_json::Value;
+
+/// The JSON number of a floating-point flag, or an error naming the flag and `NaN` or
+/// `infinity` (JSON has neither: they would become `null`).
+pub fn finite(flag: &str, x: f64) -> rcal::Result<Value> {
+    match rcal::limits::non_finite(x) {
+        Some(kind) => Err(rcal::Error::Other(format!(
+            "{flag} {kind}: must be a finite number"
+        ))),
+        None => Ok(Value::from(x)),
+    }
+}
 
 /// A built-in environment.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

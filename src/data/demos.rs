@@ -40,6 +40,24 @@ pub fn parse_demos(
         if raw.trim().is_empty() {
             continue;
         }
+        let shape = if line == 1 {
+            crate::limits::json_shape(raw, "an object")
+        } else {
+            crate::limits::json_shape(raw.trim_start_matches('\u{feff}'), "an object")
+                .or_else(|| raw.starts_with('\u{feff}').then(|| "a byte-order mark (U+FEFF) in the middle of the file".into()))
+        };
+        if let Some(message) = shape {
+            return Err(DataError::Parse { line, message });
+        }
+        if out.len() == crate::limits::MAX_TRANSITIONS {
+            return Err(DataError::Parse {
+                line,
+                message: format!(
+                    "more than {} transitions (the limit of a demonstration file)",
+                    crate::limits::MAX_TRANSITIONS
+                ),
+            });
+        }
         let l: Line = serde_json::from_str(raw).map_err(|e| DataError::Parse {
             line,
             message: json_message(&e),
@@ -79,7 +97,7 @@ pub fn read_demos(
     num_actions: usize,
 ) -> Result<Vec<Transition>> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::limits::read_text(path, crate::limits::MAX_FILE_BYTES)?;
     parse_demos(&text, num_states, num_actions).map_err(|e| {
         Error::Data(DataError::InFile {
             path: path.display().to_string(),
@@ -101,9 +119,22 @@ pub fn to_jsonl(transitions: &[Transition]) -> String {
     s
 }
 
-/// Write the transitions to `path` as JSON Lines.
+/// Write one transition as a line of a demonstration file (the format of [`to_jsonl`]).
+pub fn write_transition(out: &mut dyn std::io::Write, t: &Transition) -> std::io::Result<()> {
+    writeln!(
+        out,
+        "{{\"trajectory\": {}, \"step\": {}, \"state\": {}, \"action\": {}, \"next_state\": {}}}",
+        t.trajectory, t.step, t.state, t.action, t.next_state
+    )
+}
+
+/// Write the transitions to `path` as JSON Lines, safely ([`crate::outfile`]: a temporary file
+/// renamed over a regular file only).
 pub fn write_demos(path: impl AsRef<Path>, transitions: &[Transition]) -> Result<()> {
-    std::fs::write(path.as_ref(), to_jsonl(transitions)).map_err(|e| Error::io(path, e))
+    crate::outfile::write_with(path, |w| {
+        transitions.iter().try_for_each(|t| write_transition(w, t))
+    })?;
+    Ok(())
 }
 
 #[cfg(test)]
@@ -159,6 +190,13 @@ mod tests {
                 "line 2: invalid value: integer `-1`, expected usize (column 40)",
             ),
             ("not json", "line 2: expected ident (column 2)"),
+            ("[1, 2, 3]", "line 2: expected an object, found an array"),
+            ("42", "line 2: expected an object, found a number"),
+            ("\"x\"", "line 2: expected an object, found a string"),
+            (
+                "\u{feff}{}",
+                "line 2: a byte-order mark (U+FEFF) in the middle of the file",
+            ),
         ];
         for (bad, message) in cases {
             let text = format!("{good}\n{bad}\n{good}\n");
@@ -168,6 +206,11 @@ mod tests {
         assert!(e.to_string().starts_with("line 2: "), "{e}");
         let e = parse_demos(&good.replace("}", ", \"reward\": 1}"), 3, 2).unwrap_err();
         assert!(e.to_string().contains("unknown field `reward`"), "{e}");
+        let e = parse_demos(&format!("\u{feff}{good}\n"), 3, 2).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "line 1: starts with a byte-order mark (U+FEFF): save the file as UTF-8 without a BOM"
+        );
         assert_eq!(
             parse_demos("\n \n", 3, 2).unwrap_err().to_string(),
             "the demonstration file (no transition in it) is empty"

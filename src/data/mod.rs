@@ -7,7 +7,7 @@
 
 mod demos;
 
-pub use demos::{parse_demos, read_demos, to_jsonl, write_demos};
+pub use demos::{parse_demos, read_demos, to_jsonl, write_demos, write_transition};
 
 use rand::{Rng, RngCore};
 use serde::{Deserialize, Serialize};
@@ -80,23 +80,47 @@ pub fn sample_trajectories<M: Mdp + ?Sized, P: Policy + ?Sized>(
     first_id: usize,
     rng: &mut dyn RngCore,
 ) -> Vec<Transition> {
-    let mut out = Vec::with_capacity(count * length);
+    // The callers check `count x length` against `limits::MAX_TRANSITIONS`; the capacity is
+    // capped so that an unchecked call can never overflow it.
+    let capacity = count
+        .saturating_mul(length)
+        .min(crate::limits::MAX_TRANSITIONS);
+    let mut out = Vec::with_capacity(capacity);
+    let _ = sample_trajectories_with(mdp, policy, count, length, first_id, rng, &mut |t| {
+        out.push(t);
+        Ok::<(), std::convert::Infallible>(())
+    });
+    out
+}
+
+/// [`sample_trajectories`] one transition at a time, handed to `sink` as it is drawn (the same
+/// draws in the same order), so long streams are never held in memory; stops at the sink's first
+/// error.
+pub fn sample_trajectories_with<M: Mdp + ?Sized, P: Policy + ?Sized, E>(
+    mdp: &M,
+    policy: &P,
+    count: usize,
+    length: usize,
+    first_id: usize,
+    rng: &mut dyn RngCore,
+    sink: &mut dyn FnMut(Transition) -> Result<(), E>,
+) -> Result<(), E> {
     for k in 0..count {
         let mut state = rng.random_range(0..mdp.num_states());
         for step in 0..length {
             let action = policy.act(state, rng);
             let next_state = mdp.sample_next(state, action, rng);
-            out.push(Transition {
-                trajectory: first_id + k,
+            sink(Transition {
+                trajectory: first_id.saturating_add(k),
                 step,
                 state,
                 action,
                 next_state,
-            });
+            })?;
             state = next_state;
         }
     }
-    out
+    Ok(())
 }
 
 /// What an apprentice learns from: the expert transitions `D_E` and extra transitions, with

@@ -9,6 +9,7 @@ use serde_json::{Map, Value};
 
 use super::ExperimentError;
 use crate::env::GarnetParams;
+use crate::limits;
 use crate::params::{self, ParamError, ParamGuard};
 
 /// The four experiments of the paper (section 5).
@@ -190,7 +191,16 @@ pub fn parse_value(v: &str, whole: &str) -> Result<Value, ExperimentError> {
     if v.is_empty() {
         return Err(ExperimentError::Invalid(format!("`{whole}`: empty value")));
     }
-    Ok(serde_json::from_str(v).unwrap_or_else(|_| Value::String(v.to_string())))
+    match serde_json::from_str(v) {
+        Ok(value) => Ok(value),
+        // `NaN`, `inf`, `1e400`: numbers JSON cannot hold, named as what they are.
+        Err(_) => match v.parse::<f64>().ok().and_then(crate::limits::non_finite) {
+            Some(kind) => Err(ExperimentError::Invalid(format!(
+                "`{whole}`: {v} is {kind}, not a finite number"
+            ))),
+            None => Ok(Value::String(v.to_string())),
+        },
+    }
 }
 
 /// A share of the runs: shard `index` of `count` (1-based, `1 <= index <= count`).
@@ -394,6 +404,24 @@ impl ParamGuard for ExperimentConfig {
         params::at_least_one("random_trajectories", self.random_trajectories)?;
         params::at_least_one("random_length", self.random_length)?;
         params::discount("gamma", self.gamma)?;
+        // Every dataset is allocated whole: bound it before anything runs.
+        let longest = self.horizons.iter().copied().max().unwrap_or(1);
+        limits::product(
+            &[
+                ("expert_trajectories (K_E)", self.expert_trajectories),
+                ("H_E", longest),
+            ],
+            limits::MAX_TRANSITIONS,
+            "transitions per dataset",
+        )?;
+        limits::product(
+            &[
+                ("random_trajectories", self.random_trajectories),
+                ("random_length", self.random_length),
+            ],
+            limits::MAX_TRANSITIONS,
+            "transitions per dataset",
+        )?;
         if self.experiment.is_garnet() {
             GarnetParams {
                 gamma: self.gamma,

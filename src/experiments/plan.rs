@@ -8,6 +8,7 @@ use super::ExperimentError;
 use super::config::{ExperimentConfig, fnv1a};
 use crate::algorithms::Apprentice;
 use crate::error::{Error, Result};
+use crate::limits;
 
 /// The function that makes an algorithm from its name and parameter overrides, as
 /// [`build`](crate::algorithms::build) does.
@@ -193,6 +194,13 @@ impl Plan {
     /// Errors: an unknown algorithm (from `build`), a key that applies to no selected algorithm,
     /// a value an algorithm refuses (named with the algorithm and the values).
     pub fn new(config: &ExperimentConfig, build: &Builder<'_>) -> Result<Self> {
+        // The grid of the sweeps, bounded before it is built.
+        let grid: Vec<(&str, usize)> = config
+            .sweeps
+            .iter()
+            .map(|s| (s.key.as_str(), s.values.len()))
+            .collect();
+        limits::product(&grid, limits::MAX_RUNS, "series")?;
         let empty = Map::new();
         let mut keys_of = Vec::with_capacity(config.algorithms.len());
         for name in &config.algorithms {
@@ -271,6 +279,16 @@ impl Plan {
                 });
             }
         }
+        limits::product(
+            &[
+                ("MDPs", config.num_mdps()),
+                ("H_E values", config.horizons.len()),
+                ("datasets", config.datasets),
+                ("series", variants.len()),
+            ],
+            limits::MAX_RUNS,
+            "runs",
+        )?;
         Ok(Plan {
             variants,
             applies,

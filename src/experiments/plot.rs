@@ -196,12 +196,16 @@ pub fn draw_file(chart: &Chart, path: &Path, svg: bool) -> Result<()> {
     };
     register_font().map_err(err)?;
     let size = (1200, 640);
+    // Drawn into a temporary file beside the target (same extension), renamed over it.
+    let file = crate::outfile::AtomicFile::create(path)?;
+    let temp = file.temp_path().to_path_buf();
     let drawn = if svg {
-        draw(SVGBackend::new(path, size).into_drawing_area(), chart)
+        draw(SVGBackend::new(&temp, size).into_drawing_area(), chart)
     } else {
-        draw(BitMapBackend::new(path, size).into_drawing_area(), chart)
+        draw(BitMapBackend::new(&temp, size).into_drawing_area(), chart)
     };
     drawn.map_err(err)?;
+    file.commit()?;
     Ok(())
 }
 

@@ -72,7 +72,7 @@ pub(crate) struct RunsFile {
 /// Every complete line must be a record; the last line, when it does not end in a newline, is a
 /// run cut off by a kill: it is dropped unless it is a whole record.
 pub(crate) fn read(path: &Path) -> Result<RunsFile> {
-    let bytes = match std::fs::read(path) {
+    let bytes = match read_bounded(path) {
         Ok(b) => b,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
             return Ok(RunsFile {
@@ -133,6 +133,22 @@ pub(crate) fn read(path: &Path) -> Result<RunsFile> {
         valid_len,
         missing_newline,
     })
+}
+
+/// The bytes of `path`, refused over [`crate::limits::MAX_FILE_BYTES`].
+fn read_bounded(path: &Path) -> std::io::Result<Vec<u8>> {
+    use std::io::Read;
+    let limit = crate::limits::MAX_FILE_BYTES;
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)?
+        .take(limit + 1)
+        .read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > limit {
+        return Err(std::io::Error::other(format!(
+            "the file is over the limit of {limit} bytes"
+        )));
+    }
+    Ok(bytes)
 }
 
 /// Appends records to a `runs.jsonl`, one flushed line each.

@@ -172,6 +172,8 @@ impl<'a> Experiment<'a> {
         let plan = self.plan()?;
         let out = &options.out;
         std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+        // One process per folder: held until the summary is written.
+        let _lock = crate::lock::FolderLock::exclusive(out)?;
         let manifest = Manifest {
             experiment: config.experiment.name().to_string(),
             config_id: config.id(),
@@ -208,7 +210,21 @@ impl<'a> Experiment<'a> {
             }
             .into());
         }
-        let done: HashSet<String> = existing.records.iter().map(|r| r.identity()).collect();
+        for r in &existing.records {
+            manifest
+                .check_member(r)
+                .map_err(|message| ExperimentError::Mismatch {
+                    path: runs_path.display().to_string(),
+                    message,
+                })?;
+        }
+        // Failed runs are not done: they run again (and their new record supersedes the old).
+        let done: HashSet<String> = existing
+            .records
+            .iter()
+            .filter(|r| r.t.is_some())
+            .map(|r| r.identity())
+            .collect();
         let mut shard_runs = 0;
         let mut pending: Vec<RunSpec> = Vec::new();
         for spec in plan.runs() {
@@ -229,8 +245,18 @@ impl<'a> Experiment<'a> {
                 _ => groups.push((spec.mdp, vec![spec])),
             }
         }
+        // Never more threads than runs to do (nor than the limit).
+        let threads = match options.threads {
+            Some(t) => crate::limits::at_most(
+                "threads",
+                t,
+                crate::limits::MAX_THREADS,
+                "threads",
+            )?,
+            None => rayon::current_num_threads().min(crate::limits::MAX_THREADS),
+        };
         let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(options.threads.unwrap_or(0))
+            .num_threads(threads.min(pending.len()).max(1))
             .build()
             .map_err(|e| Error::Other(format!("cannot start the worker threads: {e}")))?;
         observer.experiment_started(&PlanInfo {

@@ -35,7 +35,7 @@ impl Manifest {
     /// Read `dir/config.json`.
     pub fn load(dir: &Path) -> Result<Self> {
         let path = dir.join("config.json");
-        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+        let text = crate::limits::read_text(&path, crate::limits::MAX_FILE_BYTES)?;
         serde_json::from_str(&text).map_err(|source| Error::Json {
             context: path.display().to_string(),
             source,
@@ -45,6 +45,40 @@ impl Manifest {
     /// Write `dir/config.json` (through a temporary file, so it is never half written).
     pub fn save(&self, dir: &Path) -> Result<()> {
         write_json(&dir.join("config.json"), self)
+    }
+
+    /// `Ok(())` when `record` is a run of this configuration's plan: its configuration id,
+    /// experiment and seed, a series of the plan, an `H_E` of the grid, a dataset below
+    /// `datasets`, a Garnet below `garnets` on the Garnet experiments (none on the Highway);
+    /// else what does not fit.
+    pub fn check_member(&self, record: &RunRecord) -> std::result::Result<(), String> {
+        let c = &self.config;
+        let why = if record.config_id != self.config_id {
+            format!("belongs to config {}, not {}", record.config_id, self.config_id)
+        } else if record.experiment != self.experiment {
+            format!("is a run of experiment {}, not {}", record.experiment, self.experiment)
+        } else if record.seed != c.seed {
+            format!("has seed {}, not {}", record.seed, c.seed)
+        } else if !self
+            .series
+            .iter()
+            .any(|s| s.algorithm == record.algorithm && s.sweep == record.sweep)
+        {
+            "is not a series of the plan".to_string()
+        } else if !c.horizons.contains(&record.h_e) {
+            format!("has H_E = {}, not in the grid", record.h_e)
+        } else if record.dataset >= c.datasets {
+            format!("has dataset {}, the plan has {}", record.dataset, c.datasets)
+        } else {
+            match (c.experiment.is_garnet(), record.garnet) {
+                (true, Some(g)) if g < c.garnets => return Ok(()),
+                (true, Some(g)) => format!("has garnet {g}, the plan has {}", c.garnets),
+                (true, None) => "has no garnet on a Garnet experiment".to_string(),
+                (false, None) => return Ok(()),
+                (false, Some(_)) => "has a garnet on the Highway".to_string(),
+            }
+        };
+        Err(format!("run {} {why}: it is not part of the plan", record.identity()))
     }
 
     /// `Ok(())` when `other` is the same configuration, else an error naming `path` and the
@@ -143,20 +177,15 @@ impl Summary {
     /// The summary of `records` (all of `manifest`'s configuration; duplicates of one run are
     /// merged, and must agree).
     pub fn from_records(manifest: &Manifest, records: &[RunRecord]) -> Result<Self> {
-        let mut sorted: Vec<(String, &RunRecord)> =
-            records.iter().map(|r| (r.identity(), r)).collect();
-        sorted.sort_by(|a, b| a.0.cmp(&b.0));
-        sorted.dedup_by(|b, a| a.0 == b.0 && same_result(a.1, b.1));
-        if let Some(w) = sorted.windows(2).find(|w| w[0].0 == w[1].0) {
-            return Err(ExperimentError::Mismatch {
-                path: "runs.jsonl".into(),
-                message: format!(
-                    "run {} appears twice with different results (T = {:?} and {:?})",
-                    w[0].0, w[0].1.t, w[1].1.t
-                ),
-            }
-            .into());
+        for r in records {
+            manifest
+                .check_member(r)
+                .map_err(|message| ExperimentError::Mismatch {
+                    path: "runs.jsonl".into(),
+                    message,
+                })?;
         }
+        let sorted = settle(records)?;
         let index: HashMap<String, usize> = manifest
             .series
             .iter()
@@ -167,16 +196,6 @@ impl Summary {
         let mut cells: Vec<Vec<&RunRecord>> =
             vec![Vec::new(); manifest.series.len() * horizons.len()];
         for (id, r) in &sorted {
-            if r.config_id != manifest.config_id {
-                return Err(ExperimentError::Mismatch {
-                    path: "runs.jsonl".into(),
-                    message: format!(
-                        "run {id} belongs to config {}, not {}",
-                        r.config_id, manifest.config_id
-                    ),
-                }
-                .into());
-            }
             let s = index.get(&series_key(&r.algorithm, &r.sweep));
             let h = horizons.iter().position(|&h| h == r.h_e);
             match (s, h) {
@@ -292,8 +311,36 @@ impl Summary {
     }
 }
 
-fn same_result(a: &RunRecord, b: &RunRecord) -> bool {
-    a.t.map(f64::to_bits) == b.t.map(f64::to_bits) && a.error == b.error
+/// Each run once, by identity: a successful record wins over failed ones (a retried run), the
+/// last failed record stands for a run that never succeeded; two successful records of one run
+/// must agree.
+pub(crate) fn settle(records: &[RunRecord]) -> Result<Vec<(String, &RunRecord)>> {
+    // Stable sort: records of one run keep their file order.
+    let mut sorted: Vec<(String, &RunRecord)> =
+        records.iter().map(|r| (r.identity(), r)).collect();
+    sorted.sort_by(|a, b| a.0.cmp(&b.0));
+    let mut out: Vec<(String, &RunRecord)> = Vec::with_capacity(sorted.len());
+    for (id, r) in sorted {
+        match out.last_mut() {
+            Some((last, kept)) if *last == id => match (kept.t, r.t) {
+                (Some(a), Some(b)) if a.to_bits() != b.to_bits() => {
+                    return Err(ExperimentError::Mismatch {
+                        path: "runs.jsonl".into(),
+                        message: format!(
+                            "run {id} appears twice with different results (T = {} and {})",
+                            crate::limits::number(a),
+                            crate::limits::number(b)
+                        ),
+                    }
+                    .into());
+                }
+                (Some(_), _) => {}
+                (None, _) => *kept = r,
+            },
+            _ => out.push((id, r)),
+        }
+    }
+    Ok(out)
 }
 
 fn series_key(algorithm: &str, sweep: &Map<String, Value>) -> String {
@@ -325,9 +372,8 @@ pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
 }
 
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).map_err(|e| Error::io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+    crate::outfile::write(path, bytes)?;
+    Ok(())
 }
 
 /// Write `summary.json`, `table.txt` and the plots of `records` into `dir`.
@@ -352,6 +398,20 @@ pub fn summarize(dirs: &[PathBuf], out: &Path) -> Result<Summary> {
     let Some(first) = dirs.first() else {
         return Err(ExperimentError::Invalid("summarize: no folders given".into()).into());
     };
+    // No process may write the folders while they are read (nor the output while it is written).
+    let mut locks = Vec::new();
+    let mut held_dirs: Vec<&Path> = Vec::new();
+    for dir in dirs {
+        if held_dirs.iter().any(|d| same_dir(d, dir)) {
+            continue;
+        }
+        if same_dir(dir, out) {
+            locks.push(Some(crate::lock::FolderLock::exclusive(dir)?));
+        } else if dir.is_dir() {
+            locks.push(crate::lock::FolderLock::shared(dir)?);
+        }
+        held_dirs.push(dir);
+    }
     let manifest = Manifest::load(first)?;
     let mut records = Vec::new();
     for dir in dirs {
@@ -385,8 +445,69 @@ pub fn summarize(dirs: &[PathBuf], out: &Path) -> Result<Summary> {
         records.extend(file.records);
     }
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let _held = locks;
+    let _out_lock = if held_dirs.iter().any(|d| same_dir(d, out)) {
+        None
+    } else {
+        Some(crate::lock::FolderLock::exclusive(out)?)
+    };
+    refuse_losing_results(dirs, out, &manifest, &records)?;
     manifest.save(out)?;
     write_outputs(out, &manifest, &records)
+}
+
+fn same_dir(a: &Path, b: &Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => a == b,
+    }
+}
+
+/// Refuse to write a summary into `out` that would replace results it cannot rebuild: `out`
+/// holding another configuration, runs of its own that are not among the inputs, or a summary of
+/// more runs than the inputs have.
+fn refuse_losing_results(
+    dirs: &[PathBuf],
+    out: &Path,
+    manifest: &Manifest,
+    records: &[RunRecord],
+) -> Result<()> {
+    let refuse = |message: String| -> Result<()> {
+        Err(ExperimentError::Mismatch {
+            path: out.display().to_string(),
+            message,
+        }
+        .into())
+    };
+    if out.join("config.json").exists() {
+        Manifest::load(out)?.check_same(
+            manifest,
+            out,
+            "holds another configuration: refusing to replace its results (use another --out)",
+        )?;
+    }
+    let is_input = dirs.iter().any(|d| same_dir(d, out));
+    if !is_input && out.join("runs.jsonl").exists() {
+        return refuse(
+            "holds runs (runs.jsonl) that are not among the folders given: add it to them, or use another --out".into(),
+        );
+    }
+    let summary_path = out.join("summary.json");
+    if summary_path.exists() {
+        let text = crate::limits::read_text(&summary_path, crate::limits::MAX_FILE_BYTES)?;
+        let old: Value = serde_json::from_str(&text).map_err(|source| Error::Json {
+            context: summary_path.display().to_string(),
+            source,
+        })?;
+        let had = old.get("finished_runs").and_then(Value::as_u64).unwrap_or(0);
+        let have = settle(records)?.len() as u64;
+        if had > have {
+            return refuse(format!(
+                "holds a summary of {had} runs and the folders given have {have}: refusing to replace it with a summary of fewer runs (give every folder, e.g. every shard)"
+            ));
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -58,11 +58,8 @@
 //! it, so a failed save never leaves a partial file behind.
 
 use std::cell::{Cell, RefCell};
-use std::ffi::OsString;
 use std::fmt;
-use std::fs::{File, OpenOptions};
-use std::io::{self, Write as _};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use ndarray::Array2;
 use serde::de::{self, DeserializeSeed, IgnoredAny, MapAccess, SeqAccess, Visitor};
@@ -85,6 +82,10 @@ const FIELDS: [&str; 7] = [
 
 /// Parse an MDP file's text (see the [module docs](self) for the format and its rules).
 pub fn from_str(text: &str) -> Result<SparseMdp, MdpError> {
+    if text.starts_with('\u{feff}') {
+        let m = crate::limits::json_shape(text, "an object").expect("a BOM is named");
+        return Err(MdpError::Format(m));
+    }
     let ctx = Ctx::default();
     let mut header = parse(text, &ctx, FileSeed { ctx: &ctx })?;
     if !header.format_seen {
@@ -187,53 +188,20 @@ pub fn to_string(mdp: &SparseMdp) -> String {
 /// [`Error::MdpFile`] when its content is rejected.
 pub fn load(path: impl AsRef<Path>) -> Result<SparseMdp, Error> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::limits::read_text(path, crate::limits::MAX_FILE_BYTES)?;
     from_str(&text).map_err(|source| Error::MdpFile {
         path: path.display().to_string(),
         source,
     })
 }
 
-/// Write an MDP file, atomically: the text goes to a temporary file in the same directory, which
-/// is then renamed over `path`, so a failed save leaves no partial file (and any previous file
-/// intact). Errors name `path`.
+/// Write an MDP file, atomically ([`crate::outfile`]): the text goes to a temporary file in the
+/// same directory, which is then renamed over `path`, so a failed save leaves no partial file
+/// (and any previous file intact); a `path` that is a link, a directory or a special file is
+/// refused. Errors name `path`.
 pub fn save(mdp: &SparseMdp, path: impl AsRef<Path>) -> Result<(), Error> {
-    let path = path.as_ref();
-    let text = to_string(mdp);
-    let (tmp, mut file) = create_temp(path)?;
-    let written = file
-        .write_all(text.as_bytes())
-        .and_then(|()| file.sync_all());
-    drop(file);
-    if let Err(e) = written.and_then(|()| std::fs::rename(&tmp, path)) {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(Error::io(path, e));
-    }
+    crate::outfile::write(path, to_string(mdp).as_bytes())?;
     Ok(())
-}
-
-/// A new, empty temporary file next to `path`.
-fn create_temp(path: &Path) -> Result<(PathBuf, File), Error> {
-    let name = path.file_name().ok_or_else(|| {
-        Error::io(
-            path,
-            io::Error::new(io::ErrorKind::InvalidInput, "not a file path"),
-        )
-    })?;
-    let dir = path.parent().unwrap_or(Path::new(""));
-    let mut last = None;
-    for k in 0..64 {
-        let mut tmp_name = OsString::from(".");
-        tmp_name.push(name);
-        tmp_name.push(format!(".{}-{k}.tmp", std::process::id()));
-        let tmp = dir.join(tmp_name);
-        match OpenOptions::new().write(true).create_new(true).open(&tmp) {
-            Ok(file) => return Ok((tmp, file)),
-            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => last = Some(e),
-            Err(e) => return Err(Error::io(path, e)),
-        }
-    }
-    Err(Error::io(path, last.expect("at least one attempt")))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1414,7 +1382,7 @@ mod tests {
             .unwrap()
             .map(|e| e.unwrap().file_name())
             .collect();
-        assert_eq!(names, vec![OsString::from("m.json")]);
+        assert_eq!(names, vec![std::ffi::OsString::from("m.json")]);
         // a failed save (no such directory) leaves nothing and names the path
         let missing = dir.join("no-such-dir").join("m.json");
         let e = save(&m, &missing).unwrap_err();

@@ -95,7 +95,7 @@ pub enum MdpError {
         reason: String,
     },
     /// `gamma` outside `[0, 1)`.
-    #[error("`gamma` = {0}: must be in [0, 1)")]
+    #[error("`gamma` = {}: must be in [0, 1)", crate::limits::number(*.0))]
     Gamma(f64),
     /// A list whose length disagrees with the sizes.
     #[error("`{field}` has length {found}, expected {expected}")]
@@ -166,7 +166,7 @@ pub enum MdpError {
         next: usize,
     },
     /// A non-finite reward.
-    #[error("state {state}, action {action}: reward {value} is not finite")]
+    #[error("state {state}, action {action}: reward {} is not finite", crate::limits::number(*.value))]
     BadReward {
         /// The state.
         state: usize,
@@ -176,7 +176,7 @@ pub enum MdpError {
         value: f64,
     },
     /// A non-finite state feature.
-    #[error("state {state}: state_features[{state}][{index}] = {value} is not finite")]
+    #[error("state {state}: state_features[{state}][{index}] = {} is not finite", crate::limits::number(*.value))]
     BadFeature {
         /// The state.
         state: usize,

@@ -6,7 +6,10 @@
 //!
 //! Ties between actions break to the **lowest index** among the actions whose value is within
 //! `1e-9 * max(1, |max|)` of the maximum ([`argmax_lowest`]), the rule of the Highway spec; every
-//! greedy policy in the crate uses it.
+//! greedy policy in the crate uses it. The solvers cap `|max|` at the spread of the MDP's values
+//! ([`tie_scale`], [`argmax_lowest_scaled`]): the same rule on the paper's MDPs, and on a user's
+//! MDP with huge values (rewards `1e9` and `1e9 + 1`) the tolerance can never tie a suboptimal
+//! action.
 //!
 //! ## References
 //! - M. L. Puterman. *Markov Decision Processes: Discrete Stochastic Dynamic Programming*.
@@ -50,6 +53,21 @@ pub enum SolveError {
     /// A policy of the wrong length, or an action out of range.
     #[error("invalid policy: {0}")]
     Policy(String),
+    /// A solver that would need more iterations than its cap (known before it starts).
+    #[error(
+        "{method} would need about {} sweeps at gamma = {gamma} (more than its cap of {cap}): use policy iteration (`--method pi`, the default) or a larger tolerance",
+        crate::limits::number(*.needed)
+    )]
+    TooSlow {
+        /// `"value iteration"`.
+        method: &'static str,
+        /// The sweeps the contraction bound gives.
+        needed: f64,
+        /// The cap.
+        cap: usize,
+        /// The discount.
+        gamma: f64,
+    },
     /// Invalid solver options.
     #[error(transparent)]
     Param(#[from] ParamError),
@@ -98,6 +116,46 @@ pub fn argmax_lowest(values: &[f64]) -> usize {
     values.iter().position(|&v| v >= max - tol).unwrap_or(0)
 }
 
+/// The index of the largest value, ties to the lowest index within
+/// `1e-9 * max(1, min(|max|, scale))`: [`argmax_lowest`] with the size of the values capped at
+/// `scale`. The solvers pass [`tie_scale`], the spread of the MDP's values, so that a large
+/// common offset of the values (rewards `1e9` and `1e9 + 1`) never widens the tolerance enough
+/// to tie a suboptimal action.
+pub fn argmax_lowest_scaled(values: &[f64], scale: f64) -> usize {
+    let max = values
+        .iter()
+        .copied()
+        .filter(|v| !v.is_nan())
+        .fold(f64::NEG_INFINITY, f64::max);
+    if max == f64::NEG_INFINITY && values.iter().all(|v| v.is_nan()) {
+        return 0;
+    }
+    let tol = tie_tolerance(max, scale);
+    values.iter().position(|&v| v >= max - tol).unwrap_or(0)
+}
+
+/// `1e-9 * max(1, min(|value|, scale))`.
+fn tie_tolerance(value: f64, scale: f64) -> f64 {
+    TIE_TOLERANCE * value.abs().min(scale).max(1.0)
+}
+
+/// The spread of the values of `mdp`, `(max R - min R) / (1 - gamma)`: every difference between
+/// two values (or two `Q` values of a state) is at most this, whatever constant is added to the
+/// rewards. On an MDP whose rewards include 0 or both signs it is at least `max |Q|`, so the tie
+/// rule is exactly the Highway spec's `1e-9 * max(1, |max Q|)` there (the paper's MDPs).
+pub fn tie_scale(mdp: &SparseMdp) -> f64 {
+    let (lo, hi) = mdp
+        .rewards()
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &r| {
+            (lo.min(r), hi.max(r))
+        });
+    if hi < lo {
+        return f64::INFINITY;
+    }
+    (hi - lo) / (1.0 - mdp.gamma())
+}
+
 /// `Q(s, a) = R(s, a) + gamma sum_{s'} P(s' | s, a) V(s')`, indexed by pair (`s * N_A + a`).
 ///
 /// Parallel over fixed blocks of pairs, so the result does not depend on the thread count.
@@ -119,7 +177,11 @@ pub fn greedy_from_q(q: &[f64], num_actions: usize) -> Vec<usize> {
 
 /// The greedy policy of `v` in `mdp`, with the tie rule.
 pub fn greedy(mdp: &SparseMdp, v: &[f64]) -> Vec<usize> {
-    greedy_from_q(&q_from_v(mdp, v), mdp.num_actions())
+    let scale = tie_scale(mdp);
+    q_from_v(mdp, v)
+        .chunks(mdp.num_actions())
+        .map(|row| argmax_lowest_scaled(row, scale))
+        .collect()
 }
 
 /// Options of [`evaluate_policy`].
@@ -626,6 +688,7 @@ const INEXACT_CAP: usize = 50;
 /// count.
 fn improve(mdp: &SparseMdp, v: &[f64], policy: &mut [usize], greedy: &mut [usize]) -> (bool, f64) {
     let (na, g) = (mdp.num_actions(), mdp.gamma());
+    let scale = tie_scale(mdp);
     let block = |first: usize, policy: &mut [usize], greedy: &mut [usize]| {
         let mut row = vec![0.0; na];
         let (mut changed, mut residual) = (false, 0.0f64);
@@ -635,11 +698,11 @@ fn improve(mdp: &SparseMdp, v: &[f64], policy: &mut [usize], greedy: &mut [usize
                 let p = s * na + a;
                 *q = mdp.rewards()[p] + g * mdp.expect(p, v);
             }
-            let best = argmax_lowest(&row);
+            let best = argmax_lowest_scaled(&row, scale);
             *gr = best;
             residual = residual.max((row[best] - v[s]).abs());
             let current = row[*pol];
-            if row[best] > current + TIE_TOLERANCE * current.abs().max(1.0) {
+            if row[best] > current + tie_tolerance(current, scale) {
                 *pol = best;
                 changed = true;
             }
@@ -686,9 +749,28 @@ impl ParamGuard for ValueIterationOptions {
     }
 }
 
+/// The number of sweeps that value iteration from `V = 0` may need to reach `tolerance`: the
+/// contraction bound `||V_{k+1} - V_k|| <= gamma^k max |R|` against the stopping threshold,
+/// `ln(threshold / max |R|) / ln(gamma)` (0 when the rewards are 0 or `gamma = 0`).
+pub fn value_iteration_sweeps(mdp: &SparseMdp, tolerance: f64) -> f64 {
+    let g = mdp.gamma();
+    let rmax = mdp.rewards().iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    if g == 0.0 || rmax == 0.0 {
+        return 1.0;
+    }
+    let threshold = tolerance * (1.0 - g) / (2.0 * g);
+    if threshold >= rmax {
+        return 1.0;
+    }
+    ((threshold / rmax).ln() / g.ln()).ceil() + 1.0
+}
+
 /// Value iteration (Gauss-Seidel sweeps, in place), then the greedy policy with the tie rule.
 ///
-/// `values` are the last iterate, within `tolerance` of `V*`.
+/// `values` are the last iterate, within `tolerance` of `V*`. When the contraction bound
+/// ([`value_iteration_sweeps`]) says the sweeps needed exceed `max_iterations` (a discount close
+/// to 1), it refuses at once with [`SolveError::TooSlow`] instead of sweeping to the cap: policy
+/// iteration solves such MDPs exactly in a few rounds.
 pub fn value_iteration(
     mdp: &SparseMdp,
     options: &ValueIterationOptions,
@@ -701,6 +783,15 @@ pub fn value_iteration(
     } else {
         options.tolerance * (1.0 - g) / (2.0 * g)
     };
+    let needed = value_iteration_sweeps(mdp, options.tolerance);
+    if needed > options.max_iterations as f64 {
+        return Err(SolveError::TooSlow {
+            method: "value iteration",
+            needed,
+            cap: options.max_iterations,
+            gamma: g,
+        });
+    }
     let mut v = vec![0.0; mdp.num_states()];
     for sweep in 1..=options.max_iterations {
         let mut delta = 0.0f64;

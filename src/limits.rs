@@ -12,7 +12,7 @@
 //! | [`MAX_RUNS`] | 1,000,000 | runs of one experiment (MDPs x `H_E` x datasets x series) |
 //! | [`MAX_ROUNDS`] | 100,000 | boosting rounds; IRL and LSPI iterations |
 //! | [`MAX_THREADS`] | 1,024 | worker threads (and never more than the runs to do) |
-//! | [`MAX_FILE_BYTES`] | 2 GiB | any file rcal reads (MDP, demonstrations, model, configuration, runs) |
+//! | [`MAX_FILE_BYTES`] | 1 GiB | any file rcal reads (MDP, demonstrations, model, configuration, runs); a file with a NUL byte is refused at its first 64 KiB chunk holding one |
 //!
 //! This module depends on nothing else in the crate.
 
@@ -29,7 +29,7 @@ pub const MAX_ROUNDS: usize = 100_000;
 /// Worker threads.
 pub const MAX_THREADS: usize = 1_024;
 /// Bytes of any file rcal reads.
-pub const MAX_FILE_BYTES: u64 = 2 << 30;
+pub const MAX_FILE_BYTES: u64 = 1 << 30;
 
 /// A count over its documented limit (or one whose computation overflows).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -112,6 +112,14 @@ pub enum ReadError {
         /// The limit.
         limit: u64,
     },
+    /// The file holds a NUL byte: it is binary, not text.
+    #[error("{path}: not a text file (a NUL byte at offset {offset})")]
+    NotText {
+        /// The file.
+        path: String,
+        /// The offset of the first NUL byte.
+        offset: usize,
+    },
     /// The file is not UTF-8 text.
     #[error("{path}: not UTF-8 text (invalid byte at offset {offset})")]
     NotUtf8 {
@@ -138,9 +146,24 @@ pub fn read_text(path: &Path, limit: u64) -> Result<String, ReadError> {
         });
     }
     let mut bytes = Vec::with_capacity(hint as usize);
-    file.take(limit.saturating_add(1))
-        .read_to_end(&mut bytes)
-        .map_err(io)?;
+    let mut reader = file.take(limit.saturating_add(1));
+    let mut chunk = vec![0u8; 1 << 16];
+    loop {
+        let n = match reader.read(&mut chunk) {
+            Ok(0) => break,
+            Ok(n) => n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(io(e)),
+        };
+        // Text never holds a NUL byte: a binary file or a device is refused at its first chunk.
+        if let Some(i) = chunk[..n].iter().position(|&b| b == 0) {
+            return Err(ReadError::NotText {
+                path: path.display().to_string(),
+                offset: bytes.len() + i,
+            });
+        }
+        bytes.extend_from_slice(&chunk[..n]);
+    }
     if bytes.len() as u64 > limit {
         return Err(ReadError::TooLarge {
             path: path.display().to_string(),
@@ -195,9 +218,16 @@ pub fn json_shape(text: &str, expected: &str) -> Option<String> {
         '[' => "an array",
         '"' => "a string",
         '-' | '0'..='9' => "a number",
-        't' | 'f' => "a boolean",
-        'n' => "null",
-        _ => return None,
+        _ => {
+            let t = text.trim_start();
+            if t.starts_with("true") || t.starts_with("false") {
+                "a boolean"
+            } else if t.starts_with("null") {
+                "null"
+            } else {
+                return None;
+            }
+        }
     };
     (found != expected).then(|| format!("expected {expected}, found {found}"))
 }
@@ -263,9 +293,11 @@ mod tests {
         assert!(matches!(read_text(&p, 4), Err(ReadError::TooLarge { .. })));
         std::fs::write(&p, [0x66, 0xff]).unwrap();
         assert!(read_text(&p, 5).unwrap_err().to_string().contains("offset 1"));
-        // An endless device is cut at the limit.
-        let e = read_text(Path::new("/dev/zero"), 1000).unwrap_err();
-        assert!(matches!(e, ReadError::TooLarge { .. }), "{e}");
+        // An endless device is refused at its first chunk.
+        let e = read_text(Path::new("/dev/zero"), 1 << 30).unwrap_err();
+        assert!(matches!(e, ReadError::NotText { offset: 0, .. }), "{e}");
+        std::fs::write(&p, "ab\0").unwrap();
+        assert!(read_text(&p, 5).unwrap_err().to_string().contains("NUL byte at offset 2"));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

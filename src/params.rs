@@ -74,13 +74,14 @@ pub fn at_least_one(name: &str, value: usize) -> Result<(), ParamError> {
 
 /// `Ok(())` if `1 <= value <= max` (a count with a documented limit, see [`crate::limits`]).
 pub fn count_at_most(name: &str, value: usize, max: usize) -> Result<(), ParamError> {
-    if (1..=max).contains(&value) {
+    at_least_one(name, value)?;
+    if value <= max {
         Ok(())
     } else {
         Err(ParamError::new(
             name,
             value,
-            format!("must be between 1 and {max} (the limit)"),
+            format!("must be at most {max} (the limit)"),
         ))
     }
 }

@@ -1398,7 +1398,7 @@ mod tests {
             format!("{}: `gamma` = 1.5: must be in [0, 1)", path.display())
         );
         let e = load(dir.join("absent.json")).unwrap_err();
-        assert!(matches!(e, Error::Io { .. }), "{e}");
+        assert!(matches!(e, Error::Read(_)), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -412,9 +412,10 @@ fn iteration_caps_are_errors_not_wrong_answers() {
         max_iterations: 3,
         ..Default::default()
     };
+    // The contraction bound knows 3 sweeps cannot reach 1e-9: refused before sweeping.
     assert!(matches!(
         value_iteration(&mdp, &vi),
-        Err(SolveError::NotConverged { .. })
+        Err(SolveError::TooSlow { cap: 3, .. })
     ));
     let pi = PolicyIterationOptions {
         max_iterations: 1,
@@ -481,4 +482,43 @@ fn rewards_too_large_for_f64_are_errors() {
         (v[0] / (1e290 / (1.0 - 0.99f64 * 0.99)) - 1.0).abs() < 1e-9,
         "{v:?}"
     );
+}
+
+#[test]
+fn value_iteration_sweep_bound_is_the_contraction_bound() {
+    // One state, reward 1, gamma 0.5: threshold = tol (1 - g) / (2 g) = tol / 2, and
+    // 0.5^k <= tol / 2 at k = ceil(log2(2 / tol)); tol = 1e-3: ceil(10.97) = 11, plus 1.
+    let mut b = crate::mdp::SparseMdpBuilder::new(1, 1, 0.5, crate::mdp::Duplicates::Reject).unwrap();
+    b.push(1.0, &[(0, 1.0)]).unwrap();
+    let mdp = b.finish(None).unwrap();
+    assert_eq!(value_iteration_sweeps(&mdp, 1e-3), 12.0);
+    // And it is enough: value iteration converges within it.
+    let vi = ValueIterationOptions {
+        tolerance: 1e-3,
+        max_iterations: 12,
+    };
+    let s = value_iteration(&mdp, &vi).unwrap();
+    assert!(s.iterations <= 12 && (s.values[0] - 2.0).abs() <= 1e-3);
+}
+
+#[test]
+fn a_common_offset_never_ties_a_suboptimal_action() {
+    // algorithms.md: R = [[1e9, 1e9 + 1]] must give action 1, whatever gamma.
+    for gamma in [0.0, 0.5, 0.9, 0.99] {
+        let mut b = crate::mdp::SparseMdpBuilder::new(1, 2, gamma, crate::mdp::Duplicates::Reject).unwrap();
+        b.push(1e9, &[(0, 1.0)]).unwrap();
+        b.push(1e9 + 1.0, &[(0, 1.0)]).unwrap();
+        let mdp = b.finish(None).unwrap();
+        let pi = policy_iteration(&mdp, &PolicyIterationOptions::default()).unwrap();
+        assert_eq!(pi.policy, vec![1], "gamma {gamma}");
+        assert_eq!(greedy(&mdp, &pi.values), vec![1], "gamma {gamma}");
+        // The spread of the values is 1 / (1 - gamma), far below their size.
+        assert!((tie_scale(&mdp) - 1.0 / (1.0 - gamma)).abs() < 1e-6);
+    }
+    // Where the rewards include 0 (the paper's MDPs), the rule is the Highway spec's exactly.
+    let row = [100.0, 100.0 - 5e-8, 90.0];
+    assert_eq!(argmax_lowest_scaled(&row, 1000.0), argmax_lowest(&row));
+    assert_eq!(argmax_lowest(&row), 0);
+    assert_eq!(argmax_lowest_scaled(&row, 1.0), 0);
+    assert_eq!(argmax_lowest_scaled(&[100.0 - 5e-8, 100.0], 1.0), 1);
 }

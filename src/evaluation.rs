@@ -103,7 +103,7 @@ impl<'a> Evaluator<'a> {
             .iter()
             .fold(0.0f64, |m, r| m.max(r.abs()));
         let floor = CRITERION_FLOOR * rmax.max(1.0);
-        if !(self.expert_mean.abs() >= floor) {
+        if self.expert_mean.is_nan() || self.expert_mean.abs() < floor {
             return Err(SolveError::Policy(format!(
                 "the criterion T is undefined: the expert's mean value {} is below {} in absolute value (1e-12 * max(1, max |R|))",
                 crate::limits::number(self.expert_mean),

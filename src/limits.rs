@@ -71,18 +71,21 @@ pub fn at_most(what: &str, value: usize, limit: usize, unit: &str) -> Result<usi
 
 /// The product of `factors` when it is at most `limit`, computed without overflow; else an error
 /// naming the factors (`--trajectories x --length = 10000000000 is over the limit of ...`).
-pub fn product(
-    factors: &[(&str, usize)],
-    limit: usize,
-    unit: &str,
-) -> Result<usize, LimitError> {
+pub fn product(factors: &[(&str, usize)], limit: usize, unit: &str) -> Result<usize, LimitError> {
     let what: Vec<&str> = factors.iter().map(|(n, _)| *n).collect();
     let what = what.join(" x ");
     let mut p: u128 = 1;
     for &(_, v) in factors {
         p = match p.checked_mul(v as u128) {
             Some(p) => p,
-            None => return Err(LimitError::new(&what, "more than 2^128", limit as u128, unit)),
+            None => {
+                return Err(LimitError::new(
+                    &what,
+                    "more than 2^128",
+                    limit as u128,
+                    unit,
+                ));
+            }
         };
     }
     if p <= limit as u128 {
@@ -239,8 +242,12 @@ mod tests {
     #[test]
     fn products_are_checked_without_overflow() {
         assert_eq!(product(&[("a", 3), ("b", 4)], 12, "x"), Ok(12));
-        let e = product(&[("--trajectories", usize::MAX), ("--length", 5)], 10, "transitions")
-            .unwrap_err();
+        let e = product(
+            &[("--trajectories", usize::MAX), ("--length", 5)],
+            10,
+            "transitions",
+        )
+        .unwrap_err();
         // 5 * (2^64 - 1) = 92233720368547758075, exact in u128.
         assert_eq!(
             e.to_string(),
@@ -279,7 +286,11 @@ mod tests {
             json_shape("42", "an object").as_deref(),
             Some("expected an object, found a number")
         );
-        assert!(json_shape("\u{feff}{}", "an object").unwrap().contains("byte-order mark"));
+        assert!(
+            json_shape("\u{feff}{}", "an object")
+                .unwrap()
+                .contains("byte-order mark")
+        );
         assert_eq!(json_shape("oops", "an object"), None);
     }
 
@@ -292,12 +303,22 @@ mod tests {
         assert_eq!(read_text(&p, 5).unwrap(), "hello");
         assert!(matches!(read_text(&p, 4), Err(ReadError::TooLarge { .. })));
         std::fs::write(&p, [0x66, 0xff]).unwrap();
-        assert!(read_text(&p, 5).unwrap_err().to_string().contains("offset 1"));
+        assert!(
+            read_text(&p, 5)
+                .unwrap_err()
+                .to_string()
+                .contains("offset 1")
+        );
         // An endless device is refused at its first chunk.
         let e = read_text(Path::new("/dev/zero"), 1 << 30).unwrap_err();
         assert!(matches!(e, ReadError::NotText { offset: 0, .. }), "{e}");
         std::fs::write(&p, "ab\0").unwrap();
-        assert!(read_text(&p, 5).unwrap_err().to_string().contains("NUL byte at offset 2"));
+        assert!(
+            read_text(&p, 5)
+                .unwrap_err()
+                .to_string()
+                .contains("NUL byte at offset 2")
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -297,7 +297,12 @@ mod tests {
         std::os::unix::fs::symlink(&real, &link).unwrap();
         let e = write(&link, b"x").unwrap_err();
         assert!(e.to_string().contains("a symbolic link"), "{e}");
-        assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        assert!(
+            std::fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
         assert_eq!(std::fs::read(&real).unwrap(), b"keep");
         let e = write(&d, b"x").unwrap_err();
         assert!(e.to_string().contains("a directory"), "{e}");

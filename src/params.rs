@@ -50,7 +50,11 @@ pub fn non_negative(name: &str, value: f64) -> Result<(), ParamError> {
     if value.is_finite() && value >= 0.0 {
         Ok(())
     } else {
-        Err(ParamError::new(name, number(value), "must be a finite number >= 0"))
+        Err(ParamError::new(
+            name,
+            number(value),
+            "must be a finite number >= 0",
+        ))
     }
 }
 
@@ -59,7 +63,11 @@ pub fn positive(name: &str, value: f64) -> Result<(), ParamError> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(ParamError::new(name, number(value), "must be a finite number > 0"))
+        Err(ParamError::new(
+            name,
+            number(value),
+            "must be a finite number > 0",
+        ))
     }
 }
 

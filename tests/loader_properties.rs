@@ -7,7 +7,7 @@ use proptest::prelude::*;
 use rand::SeedableRng;
 use rcal::algorithms::{FittedModel, Task, build};
 use rcal::data::{Demonstrations, parse_demos, to_jsonl};
-use rcal::mdp::{Mdp, SparseMdp, format, random::random_sparse};
+use rcal::mdp::{SparseMdp, format, random::random_sparse};
 
 fn small_mdp() -> SparseMdp {
     random_sparse(6, 2, 2, 0.9, 3).unwrap()
@@ -21,7 +21,9 @@ fn valid_demos_text() -> String {
     let mdp = small_mdp();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     let pi = rcal::policy::UniformPolicy { num_actions: 2 };
-    to_jsonl(&rcal::data::sample_trajectories(&mdp, &pi, 2, 4, 0, &mut rng))
+    to_jsonl(&rcal::data::sample_trajectories(
+        &mdp, &pi, 2, 4, 0, &mut rng,
+    ))
 }
 
 fn valid_model_text() -> String {
@@ -31,13 +33,33 @@ fn valid_model_text() -> String {
     let task = Task::new(&mdp);
     let apprentice = build("rcal", &serde_json::from_str(r#"{"rounds": 3}"#).unwrap()).unwrap();
     let mut rng = rcal::rng::seeded(0);
-    apprentice.fit(&task, &demos, &mut rng).unwrap().to_json().unwrap()
+    apprentice
+        .fit(&task, &demos, &mut rng)
+        .unwrap()
+        .to_json()
+        .unwrap()
 }
 
 /// Tokens that stress a parser where a number or a size is expected.
 const HOSTILE: &[&str] = &[
-    "NaN", "1e400", "-1", "18446744073709551616", "1e18", "-0", "0", "1.5", "null", "[]", "{}",
-    "\"x\"", "\u{feff}", "9007199254740993", "[[[[[[[[[[", "]]]]", ",", "\"\\ud800\"",
+    "NaN",
+    "1e400",
+    "-1",
+    "18446744073709551616",
+    "1e18",
+    "-0",
+    "0",
+    "1.5",
+    "null",
+    "[]",
+    "{}",
+    "\"x\"",
+    "\u{feff}",
+    "9007199254740993",
+    "[[[[[[[[[[",
+    "]]]]",
+    ",",
+    "\"\\ud800\"",
 ];
 
 /// A mutation of `text`: replace, insert or delete a span, or put a hostile token in place of
@@ -67,7 +89,9 @@ fn mutate(text: &str, ops: &[(u8, usize, usize, usize)]) -> String {
                     let start = at + p;
                     let stop = s[start..]
                         .iter()
-                        .position(|b| !(b.is_ascii_digit() || *b == b'.' || *b == b'e' || *b == b'-'))
+                        .position(|b| {
+                            !(b.is_ascii_digit() || *b == b'.' || *b == b'e' || *b == b'-')
+                        })
                         .map_or(s.len(), |q| start + q);
                     s.splice(start..stop, tok.iter().copied());
                 }
@@ -86,7 +110,10 @@ fn valid(m: &SparseMdp) {
 }
 
 fn ops() -> impl Strategy<Value = Vec<(u8, usize, usize, usize)>> {
-    prop::collection::vec((any::<u8>(), any::<usize>(), any::<usize>(), any::<usize>()), 1..6)
+    prop::collection::vec(
+        (any::<u8>(), any::<usize>(), any::<usize>(), any::<usize>()),
+        1..6,
+    )
 }
 
 proptest! {

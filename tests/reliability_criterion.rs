@@ -31,7 +31,12 @@ fn huge_values_never_tie_a_suboptimal_action() {
             .collect();
         for method in ["pi", "vi"] {
             let s = solve(&d, "m.json", method);
-            let policy: Vec<usize> = s["policy"].as_array().unwrap().iter().map(|a| a.as_u64().unwrap() as usize).collect();
+            let policy: Vec<usize> = s["policy"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|a| a.as_u64().unwrap() as usize)
+                .collect();
             assert_eq!(policy, best, "gamma {gamma}, {rewards:?}, {method}");
         }
     }
@@ -56,18 +61,42 @@ fn the_criterion_has_the_right_sign_on_negative_values() {
     std::fs::write(d.join("neg.json"), text).unwrap();
     let s = solve(&d, "neg.json", "pi");
     assert_eq!(s["policy"], serde_json::json!([0, 1]));
-    let v: Vec<f64> = s["values"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
-    assert!((v[0] + 2.0).abs() < 1e-9 && (v[1] + 3.0).abs() < 1e-9, "{v:?}");
+    let v: Vec<f64> = s["values"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert!(
+        (v[0] + 2.0).abs() < 1e-9 && (v[1] + 3.0).abs() < 1e-9,
+        "{v:?}"
+    );
     // Demonstrations that only ever show action 0: the tree learns "always stay".
     let demos = "{\"trajectory\": 0, \"step\": 0, \"state\": 0, \"action\": 0, \"next_state\": 0}\n{\"trajectory\": 0, \"step\": 1, \"state\": 1, \"action\": 0, \"next_state\": 1}\n";
     std::fs::write(d.join("d.jsonl"), demos).unwrap();
-    let r = rcal_in(&d, &["fit", "--mdp", "neg.json", "--demos", "d.jsonl", "--algorithm", "tree", "-o", "m.json"]);
+    let r = rcal_in(
+        &d,
+        &[
+            "fit",
+            "--mdp",
+            "neg.json",
+            "--demos",
+            "d.jsonl",
+            "--algorithm",
+            "tree",
+            "-o",
+            "m.json",
+        ],
+    );
     assert_eq!(r.code, Some(0), "{r:?}");
     let r = rcal_in(&d, &["evaluate", "m.json", "--mdp", "neg.json"]);
     assert_eq!(r.code, Some(0), "{r:?}");
     let e: Value = serde_json::from_str(&r.out).unwrap();
     assert!((e["t"].as_f64().unwrap() - 0.2).abs() < 1e-9, "{e}");
-    assert!((e["expert_value"].as_f64().unwrap() + 2.5).abs() < 1e-9, "{e}");
+    assert!(
+        (e["expert_value"].as_f64().unwrap() + 2.5).abs() < 1e-9,
+        "{e}"
+    );
     // env info's random_T follows the same rule (the paper's MDPs: unchanged, positive).
     let r = rcal_in(&d, &["env", "info", "highway", "--gamma", "0.9"]);
     let info: Value = serde_json::from_str(&r.out).unwrap();
@@ -83,11 +112,28 @@ fn the_criterion_is_refused_when_the_expert_value_is_about_zero() {
         "transitions": [[[[0, 1.0]]], [[[1, 1.0]]]],
         "state_features": [[0.0], [1.0]]}"#;
     std::fs::write(d.join("z.json"), text).unwrap();
-    let demos = "{\"trajectory\": 0, \"step\": 0, \"state\": 0, \"action\": 0, \"next_state\": 0}\n";
+    let demos =
+        "{\"trajectory\": 0, \"step\": 0, \"state\": 0, \"action\": 0, \"next_state\": 0}\n";
     std::fs::write(d.join("d.jsonl"), demos).unwrap();
-    let r = rcal_in(&d, &["fit", "--mdp", "z.json", "--demos", "d.jsonl", "--algorithm", "tree", "-o", "m.json"]);
+    let r = rcal_in(
+        &d,
+        &[
+            "fit",
+            "--mdp",
+            "z.json",
+            "--demos",
+            "d.jsonl",
+            "--algorithm",
+            "tree",
+            "-o",
+            "m.json",
+        ],
+    );
     assert_eq!(r.code, Some(0), "{r:?}");
     let r = rcal_in(&d, &["evaluate", "m.json", "--mdp", "z.json"]);
     let line = r.clean_failure();
-    assert!(line.contains("the criterion T is undefined: the expert's mean value 0 is below 1e-12"), "{line}");
+    assert!(
+        line.contains("the criterion T is undefined: the expert's mean value 0 is below 1e-12"),
+        "{line}"
+    );
 }

@@ -9,7 +9,20 @@ use std::time::{Duration, Instant};
 /// A slow experiment (several SCIRL runs) started in the background on `out`.
 fn start(dir: &std::path::Path, out: &str, seed: &str) -> std::process::Child {
     Command::new(env!("CARGO_BIN_EXE_rcal"))
-        .args(["experiment", "highway-random", "--datasets", "4", "--algorithms", "scirl,re,rcal", "--threads", "1", "--seed", seed, "--out", out])
+        .args([
+            "experiment",
+            "highway-random",
+            "--datasets",
+            "4",
+            "--algorithms",
+            "scirl,re,rcal",
+            "--threads",
+            "1",
+            "--seed",
+            seed,
+            "--out",
+            out,
+        ])
         .current_dir(dir)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -34,32 +47,69 @@ fn wait_locked(dir: &std::path::Path, out: &str) -> u32 {
 #[test]
 fn a_second_process_is_refused_with_the_first_ones_pid() {
     let d = scratch("locking-second");
-    let mut first = start(&d, "e", "0");
-    let pid = wait_locked(&d, "e");
-    assert_eq!(pid, first.id());
-    // The same command, another configuration, and summarize: all refused at once.
+    let r = rcal_in(
+        &d,
+        &[
+            "experiment",
+            "highway",
+            "--datasets",
+            "1",
+            "--he",
+            "5",
+            "--algorithms",
+            "tree",
+            "--out",
+            "e",
+        ],
+    );
+    assert_eq!(r.code, Some(0), "{r:?}");
+    // This test process holds the folder, as a running experiment would.
+    let held = rcal::lock::FolderLock::exclusive(&d.join("e")).unwrap();
+    let pid = std::process::id();
+    let before = std::fs::read(d.join("e/runs.jsonl")).unwrap();
     for args in [
-        vec!["experiment", "highway-random", "--datasets", "4", "--algorithms", "scirl,re,rcal", "--threads", "1", "--out", "e"],
-        vec!["experiment", "highway", "--out", "e"],
+        vec![
+            "experiment",
+            "highway",
+            "--datasets",
+            "2",
+            "--he",
+            "5",
+            "--algorithms",
+            "tree",
+            "--out",
+            "e",
+        ],
+        vec!["experiment", "garnet", "--out", "e"],
         vec!["summarize", "e"],
+        vec!["summarize", "e", "--out", "merged"],
     ] {
         let t = Instant::now();
         let r = rcal_in(&d, &args);
-        let still_running = first.try_wait().unwrap().is_none();
-        if still_running {
-            assert_eq!(
-                r.clean_failure(),
-                format!("error: e: in use by pid {pid}: wait for it to end, or use another folder"),
-                "{args:?}"
-            );
-            assert!(t.elapsed() < Duration::from_secs(5));
-        }
+        assert_eq!(
+            r.clean_failure(),
+            format!("error: e: in use by pid {pid}: wait for it to end, or use another folder"),
+            "{args:?}"
+        );
+        assert!(t.elapsed() < Duration::from_secs(5));
+    }
+    assert_eq!(std::fs::read(d.join("e/runs.jsonl")).unwrap(), before);
+    drop(held);
+    // A real experiment holds it while it runs; once it is killed the lock is gone.
+    let mut first = start(&d, "slow", "0");
+    let pid = wait_locked(&d, "slow");
+    assert_eq!(pid, first.id());
+    let r = rcal_in(&d, &["summarize", "slow"]);
+    if first.try_wait().unwrap().is_none() {
+        assert!(
+            r.clean_failure().contains(&format!("in use by pid {pid}")),
+            "{r:?}"
+        );
     }
     let _ = first.kill();
     let _ = first.wait();
-    // A killed holder leaves no stale lock: the folder resumes.
-    let r = rcal_in(&d, &["summarize", "e"]);
-    assert!(r.code == Some(0) || !r.err.contains("in use"), "{r:?}");
+    let r = rcal_in(&d, &["summarize", "slow"]);
+    assert!(!r.err.contains("in use"), "{r:?}");
 }
 
 #[test]

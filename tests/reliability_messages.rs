@@ -6,7 +6,20 @@ use common::{rcal_in, scratch};
 
 fn setup(name: &str) -> std::path::PathBuf {
     let d = scratch(name);
-    let r = rcal_in(&d, &["demos", "--env", "highway", "--trajectories", "1", "--length", "5", "-o", "d.jsonl"]);
+    let r = rcal_in(
+        &d,
+        &[
+            "demos",
+            "--env",
+            "highway",
+            "--trajectories",
+            "1",
+            "--length",
+            "5",
+            "-o",
+            "d.jsonl",
+        ],
+    );
     assert_eq!(r.code, Some(0), "{r:?}");
     d
 }
@@ -26,7 +39,22 @@ fn well_spelled(line: &str) {
 fn non_finite_flags_are_named_as_such() {
     let d = setup("messages-flags");
     let fit = |flag: &str, value: &str| {
-        rcal_in(&d, &["fit", "--env", "highway", "--demos", "d.jsonl", "--algorithm", "lspi", flag, value, "-o", "m.json"])
+        rcal_in(
+            &d,
+            &[
+                "fit",
+                "--env",
+                "highway",
+                "--demos",
+                "d.jsonl",
+                "--algorithm",
+                "lspi",
+                flag,
+                value,
+                "-o",
+                "m.json",
+            ],
+        )
     };
     for (flag, value, spelled) in [
         ("--lambda", "NaN", "NaN"),
@@ -37,31 +65,70 @@ fn non_finite_flags_are_named_as_such() {
     ] {
         let r = fit(flag, value);
         let line = r.clean_failure();
-        assert_eq!(line, format!("error: {flag} {spelled}: must be a finite number"));
+        assert_eq!(
+            line,
+            format!("error: {flag} {spelled}: must be a finite number")
+        );
     }
-    for (set, spelled) in [("lambda=NaN", "NaN is NaN"), ("ridge=1e400", "1e400 is infinity"), ("ridge=-inf", "-inf is -infinity")] {
-        let r = rcal_in(&d, &["fit", "--env", "highway", "--demos", "d.jsonl", "--set", set, "-o", "m.json"]);
+    for (set, spelled) in [
+        ("lambda=NaN", "NaN is NaN"),
+        ("ridge=1e400", "1e400 is infinity"),
+        ("ridge=-inf", "-inf is -infinity"),
+    ] {
+        let r = rcal_in(
+            &d,
+            &[
+                "fit", "--env", "highway", "--demos", "d.jsonl", "--set", set, "-o", "m.json",
+            ],
+        );
         let line = r.clean_failure();
-        assert!(line.contains(spelled) && line.contains("not a finite number"), "{line}");
+        assert!(
+            line.contains(spelled) && line.contains("not a finite number"),
+            "{line}"
+        );
     }
-    let r = rcal_in(&d, &["experiment", "highway", "--lambda", "NaN", "--dry-run"]);
-    assert_eq!(r.clean_failure(), "error: --lambda NaN: must be a finite number");
-    let r = rcal_in(&d, &["experiment", "highway", "--set", "lambda=inf", "--dry-run"]);
+    let r = rcal_in(
+        &d,
+        &["experiment", "highway", "--lambda", "NaN", "--dry-run"],
+    );
+    assert_eq!(
+        r.clean_failure(),
+        "error: --lambda NaN: must be a finite number"
+    );
+    let r = rcal_in(
+        &d,
+        &["experiment", "highway", "--set", "lambda=inf", "--dry-run"],
+    );
     assert!(r.clean_failure().contains("inf is infinity"), "{r:?}");
-    for (gamma, spelled) in [("NaN", "NaN"), ("inf", "infinity"), ("1e300", "1e300"), ("-1", "-1")] {
+    for (gamma, spelled) in [
+        ("NaN", "NaN"),
+        ("inf", "infinity"),
+        ("1e300", "1e300"),
+        ("-1", "-1"),
+    ] {
         for args in [
             vec!["env", "info", "highway", "--gamma", gamma],
             vec!["experiment", "highway", "--gamma", gamma, "--dry-run"],
-            vec!["demos", "--env", "highway", "--gamma", gamma, "-o", "x.jsonl"],
+            vec![
+                "demos", "--env", "highway", "--gamma", gamma, "-o", "x.jsonl",
+            ],
         ] {
             let r = rcal_in(&d, &args);
             let line = r.clean_failure();
             well_spelled(line);
-            assert!(line.contains(&format!("= {spelled}: must be in [0, 1)")), "{args:?}: {line}");
+            assert!(
+                line.contains(&format!("= {spelled}: must be in [0, 1)")),
+                "{args:?}: {line}"
+            );
         }
     }
     for lambda in ["1e300", "-1e300", "1e-300"] {
-        let r = rcal_in(&d, &["fit", "--env", "highway", "--demos", "d.jsonl", "--lambda", lambda, "-o", "m.json"]);
+        let r = rcal_in(
+            &d,
+            &[
+                "fit", "--env", "highway", "--demos", "d.jsonl", "--lambda", lambda, "-o", "m.json",
+            ],
+        );
         if r.code != Some(0) {
             well_spelled(r.clean_failure());
         }
@@ -73,15 +140,41 @@ fn a_byte_order_mark_or_a_wrong_kind_of_value_is_named() {
     let d = setup("messages-files");
     let good = std::fs::read_to_string(d.join("d.jsonl")).unwrap();
     let cases = [
-        (format!("\u{feff}{good}"), "line 1: starts with a byte-order mark (U+FEFF)"),
-        (format!("[1, 2]\n{good}"), "line 1: expected an object, found an array"),
-        (format!("{good}42\n"), "line 6: expected an object, found a number"),
-        (format!("{good}null\n"), "line 6: expected an object, found null"),
-        (format!("\"state\"\n{good}"), "line 1: expected an object, found a string"),
+        (
+            format!("\u{feff}{good}"),
+            "line 1: starts with a byte-order mark (U+FEFF)",
+        ),
+        (
+            format!("[1, 2]\n{good}"),
+            "line 1: expected an object, found an array",
+        ),
+        (
+            format!("{good}42\n"),
+            "line 6: expected an object, found a number",
+        ),
+        (
+            format!("{good}null\n"),
+            "line 6: expected an object, found null",
+        ),
+        (
+            format!("\"state\"\n{good}"),
+            "line 1: expected an object, found a string",
+        ),
     ];
     for (text, message) in cases {
         std::fs::write(d.join("bad.jsonl"), text).unwrap();
-        let r = rcal_in(&d, &["fit", "--env", "highway", "--demos", "bad.jsonl", "-o", "m.json"]);
+        let r = rcal_in(
+            &d,
+            &[
+                "fit",
+                "--env",
+                "highway",
+                "--demos",
+                "bad.jsonl",
+                "-o",
+                "m.json",
+            ],
+        );
         let line = r.clean_failure();
         assert!(line.contains(&format!("bad.jsonl: {message}")), "{line}");
     }
@@ -91,13 +184,25 @@ fn a_byte_order_mark_or_a_wrong_kind_of_value_is_named() {
     let h = std::fs::read_to_string(d.join("h.json")).unwrap();
     std::fs::write(d.join("bom.json"), format!("\u{feff}{h}")).unwrap();
     let r = rcal_in(&d, &["mdp", "solve", "bom.json"]);
-    assert!(r.clean_failure().contains("bom.json: starts with a byte-order mark (U+FEFF)"), "{r:?}");
+    assert!(
+        r.clean_failure()
+            .contains("bom.json: starts with a byte-order mark (U+FEFF)"),
+        "{r:?}"
+    );
     std::fs::write(d.join("m.json"), "\u{feff}{}").unwrap();
     let r = rcal_in(&d, &["evaluate", "m.json", "--env", "highway"]);
-    assert!(r.clean_failure().contains("m.json: not a model: starts with a byte-order mark"), "{r:?}");
+    assert!(
+        r.clean_failure()
+            .contains("m.json: not a model: starts with a byte-order mark"),
+        "{r:?}"
+    );
     std::fs::write(d.join("m.json"), "[1, 2, 3]").unwrap();
     let r = rcal_in(&d, &["evaluate", "m.json", "--env", "highway"]);
-    assert!(r.clean_failure().contains("m.json: not a model: expected an object, found an array"), "{r:?}");
+    assert!(
+        r.clean_failure()
+            .contains("m.json: not a model: expected an object, found an array"),
+        "{r:?}"
+    );
 }
 
 #[test]

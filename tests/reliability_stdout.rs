@@ -27,9 +27,32 @@ fn printers() -> Vec<Vec<&'static str>> {
         vec!["env", "info", "highway"],
         vec!["mdp", "solve", "g.json"],
         vec!["evaluate", "m.json", "--env", "highway"],
-        vec!["experiment", "highway", "--datasets", "1", "--he", "5", "--algorithms", "tree", "--out", "e"],
+        vec![
+            "experiment",
+            "highway",
+            "--datasets",
+            "1",
+            "--he",
+            "5",
+            "--algorithms",
+            "tree",
+            "--out",
+            "e",
+        ],
         vec!["summarize", "e"],
-        vec!["experiment", "highway", "--datasets", "1", "--he", "5", "--algorithms", "tree", "--out", "e", "--dry-run"],
+        vec![
+            "experiment",
+            "highway",
+            "--datasets",
+            "1",
+            "--he",
+            "5",
+            "--algorithms",
+            "tree",
+            "--out",
+            "e",
+            "--dry-run",
+        ],
     ]
 }
 
@@ -38,10 +61,26 @@ fn setup(name: &str) -> std::path::PathBuf {
     garnet(&d);
     let run = |args: &[&str]| {
         let o = rcal().args(args).current_dir(&d).output().unwrap();
-        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
     };
-    run(&["demos", "--env", "highway", "--length", "5", "-o", "d.jsonl"]);
-    run(&["fit", "--env", "highway", "--demos", "d.jsonl", "--algorithm", "tree", "-o", "m.json"]);
+    run(&[
+        "demos", "--env", "highway", "--length", "5", "-o", "d.jsonl",
+    ]);
+    run(&[
+        "fit",
+        "--env",
+        "highway",
+        "--demos",
+        "d.jsonl",
+        "--algorithm",
+        "tree",
+        "-o",
+        "m.json",
+    ]);
     d
 }
 
@@ -49,13 +88,24 @@ fn setup(name: &str) -> std::path::PathBuf {
 fn a_full_stdout_is_a_one_line_error() {
     let d = setup("stdout-full");
     for args in printers() {
-        let full = std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap();
-        let o = rcal().args(&args).current_dir(&d).stdout(full).output().unwrap();
+        let full = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .unwrap();
+        let o = rcal()
+            .args(&args)
+            .current_dir(&d)
+            .stdout(full)
+            .output()
+            .unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
         assert!(!err.contains("panicked"), "{args:?}: {err}");
         let last = err.lines().last().unwrap();
-        assert_eq!(last, "error: <stdout>: No space left on device (os error 28)", "{args:?}");
+        assert_eq!(
+            last, "error: <stdout>: No space left on device (os error 28)",
+            "{args:?}"
+        );
     }
 }
 
@@ -75,7 +125,10 @@ fn a_closed_pipe_ends_quietly_with_status_141() {
         let o = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(141), "{args:?}: {err}");
-        assert!(!err.contains("panicked") && !err.contains("error:"), "{args:?}: {err}");
+        assert!(
+            !err.contains("panicked") && !err.contains("error:"),
+            "{args:?}: {err}"
+        );
     }
 }
 
@@ -83,9 +136,16 @@ fn a_closed_pipe_ends_quietly_with_status_141() {
 fn a_closed_stderr_is_no_panic() {
     let d = setup("stdout-stderr");
     let o = rcal()
-        .args(["demos", "--env", "highway", "--length", "5", "-o", "x.jsonl"])
+        .args([
+            "demos", "--env", "highway", "--length", "5", "-o", "x.jsonl",
+        ])
         .current_dir(&d)
-        .stderr(std::fs::OpenOptions::new().write(true).open("/dev/full").unwrap())
+        .stderr(
+            std::fs::OpenOptions::new()
+                .write(true)
+                .open("/dev/full")
+                .unwrap(),
+        )
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(0));

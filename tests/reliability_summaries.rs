@@ -7,7 +7,18 @@ use common::{rcal_in, scratch};
 use serde_json::Value;
 use std::path::Path;
 
-const SMALL: &[&str] = &["experiment", "highway", "--datasets", "2", "--he", "5", "--algorithms", "tree", "--out", "e"];
+const SMALL: &[&str] = &[
+    "experiment",
+    "highway",
+    "--datasets",
+    "2",
+    "--he",
+    "5",
+    "--algorithms",
+    "tree",
+    "--out",
+    "e",
+];
 
 fn summary(dir: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
@@ -37,7 +48,11 @@ fn records_outside_the_plan_are_refused() {
         ("dataset", Value::from(7), "has dataset 7, the plan has 2"),
         ("h_e", Value::from(6), "has H_E = 6, not in the grid"),
         ("garnet", Value::from(0), "has a garnet on the Highway"),
-        ("algorithm", Value::from("rcal"), "is not a series of the plan"),
+        (
+            "algorithm",
+            Value::from("rcal"),
+            "is not a series of the plan",
+        ),
         ("seed", Value::from(9), "has seed 9, not 0"),
     ] {
         let mut extra = good[0].clone();
@@ -46,7 +61,10 @@ fn records_outside_the_plan_are_refused() {
         for args in [SMALL.to_vec(), vec!["summarize", "e"]] {
             let r = rcal_in(&d, &args);
             let line = r.clean_failure();
-            assert!(line.contains(what) && line.contains("not part of the plan"), "{field}: {line}");
+            assert!(
+                line.contains(what) && line.contains("not part of the plan"),
+                "{field}: {line}"
+            );
         }
     }
     // A duplicate of a run counts once.
@@ -82,13 +100,19 @@ fn failed_runs_are_counted_exit_non_zero_and_are_retried() {
     assert_eq!(r.code, Some(0), "{r:?}");
     assert!(r.err.contains("0 already in e, 2 to run"), "{}", r.err);
     let s = summary(&e);
-    assert_eq!((s["finished_runs"].as_u64(), s["failed_runs"].as_u64()), (Some(2), Some(0)));
+    assert_eq!(
+        (s["finished_runs"].as_u64(), s["failed_runs"].as_u64()),
+        (Some(2), Some(0))
+    );
     assert_eq!(runs(&e).len(), 4);
     // The same T as the first time (the runs are deterministic).
     let again = rcal_in(&d, &["summarize", "e"]);
     assert_eq!(again.code, Some(0));
     assert_eq!(summary(&e)["results"][0]["runs"], 2);
-    let t: Vec<f64> = runs(&e)[2..].iter().map(|r| r["t"].as_f64().unwrap()).collect();
+    let t: Vec<f64> = runs(&e)[2..]
+        .iter()
+        .map(|r| r["t"].as_f64().unwrap())
+        .collect();
     let t0: Vec<f64> = good.iter().map(|r| r["t"].as_f64().unwrap()).collect();
     assert_eq!(t, t0);
 }
@@ -97,7 +121,20 @@ fn failed_runs_are_counted_exit_non_zero_and_are_retried() {
 fn an_experiment_whose_runs_fail_exits_non_zero_with_a_count_and_retries_them() {
     let d = scratch("summaries-exit");
     // LSPI with ridge 0 on a few transitions: a singular system, refused at fit time.
-    let args = ["experiment", "highway", "--datasets", "2", "--he", "5", "--algorithms", "lspi,tree", "--set", "ridge=0", "--out", "e"];
+    let args = [
+        "experiment",
+        "highway",
+        "--datasets",
+        "2",
+        "--he",
+        "5",
+        "--algorithms",
+        "lspi,tree",
+        "--set",
+        "ridge=0",
+        "--out",
+        "e",
+    ];
     let r = rcal_in(&d, &args);
     assert_eq!(
         r.clean_failure(),
@@ -115,7 +152,10 @@ fn an_experiment_whose_runs_fail_exits_non_zero_with_a_count_and_retries_them() 
     r.clean_failure();
     assert_eq!(runs(&e).len(), 6);
     let s = summary(&e);
-    assert_eq!((s["finished_runs"].as_u64(), s["failed_runs"].as_u64()), (Some(4), Some(2)));
+    assert_eq!(
+        (s["finished_runs"].as_u64(), s["failed_runs"].as_u64()),
+        (Some(4), Some(2))
+    );
 }
 
 #[test]
@@ -123,7 +163,23 @@ fn summarize_never_replaces_results_it_cannot_rebuild() {
     let d = scratch("summaries-overwrite");
     let sharded = |i: &str| {
         let out = format!("s{i}");
-        let r = rcal_in(&d, &["experiment", "highway", "--datasets", "4", "--he", "5", "--algorithms", "tree", "--shard", &format!("{i}/2"), "--out", &out]);
+        let r = rcal_in(
+            &d,
+            &[
+                "experiment",
+                "highway",
+                "--datasets",
+                "4",
+                "--he",
+                "5",
+                "--algorithms",
+                "tree",
+                "--shard",
+                &format!("{i}/2"),
+                "--out",
+                &out,
+            ],
+        );
         assert_eq!(r.code, Some(0), "{r:?}");
     };
     sharded("1");
@@ -135,17 +191,41 @@ fn summarize_never_replaces_results_it_cannot_rebuild() {
     // Fewer runs than the summary there: refused, nothing changed.
     let r = rcal_in(&d, &["summarize", "s1", "--out", "all"]);
     let line = r.clean_failure();
-    assert!(line.contains("holds a summary of 4 runs and the folders given have"), "{line}");
+    assert!(
+        line.contains("holds a summary of 4 runs and the folders given have"),
+        "{line}"
+    );
     assert_eq!(std::fs::read(d.join("all/summary.json")).unwrap(), before);
     // A folder with runs of its own that are not among the inputs: refused.
     let r = rcal_in(&d, &["summarize", "s1", "--out", "s2"]);
-    assert!(r.clean_failure().contains("holds runs (runs.jsonl) that are not among the folders given"), "{r:?}");
+    assert!(
+        r.clean_failure()
+            .contains("holds runs (runs.jsonl) that are not among the folders given"),
+        "{r:?}"
+    );
     // Another configuration's folder: refused.
-    let r = rcal_in(&d, &["experiment", "highway", "--datasets", "1", "--he", "5", "--algorithms", "tree", "--out", "other"]);
+    let r = rcal_in(
+        &d,
+        &[
+            "experiment",
+            "highway",
+            "--datasets",
+            "1",
+            "--he",
+            "5",
+            "--algorithms",
+            "tree",
+            "--out",
+            "other",
+        ],
+    );
     assert_eq!(r.code, Some(0));
     let other = std::fs::read(d.join("other/summary.json")).unwrap();
     let r = rcal_in(&d, &["summarize", "s1", "s2", "--out", "other"]);
-    assert!(r.clean_failure().contains("holds another configuration"), "{r:?}");
+    assert!(
+        r.clean_failure().contains("holds another configuration"),
+        "{r:?}"
+    );
     assert_eq!(std::fs::read(d.join("other/summary.json")).unwrap(), other);
     // The same inputs again: allowed, same bytes.
     let r = rcal_in(&d, &["summarize", "s1", "s2", "--out", "all"]);

@@ -41,7 +41,7 @@ pub struct ExperimentArgs {
     #[arg(long)]
     rounds: Option<usize>,
     /// The regularisation weight (sets `lambda` on every algorithm that has it: RCAL).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     lambda: Option<f64>,
     /// Set any algorithm parameter, KEY=VALUE (repeatable), on every algorithm that has it.
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -52,7 +52,7 @@ pub struct ExperimentArgs {
     #[arg(long, value_name = "KEY=VALUES")]
     sweep: Vec<String>,
     /// The discount factor of the MDPs [0.99].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     gamma: Option<f64>,
     /// The seed every random stream derives from [0].
     #[arg(long)]

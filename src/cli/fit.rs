@@ -106,11 +106,15 @@ pub fn run_fit(args: FitArgs) -> rcal::Result<()> {
     let apprentice = build(&args.algorithm, &overrides(&args)?)?;
     // Refuse a bad output before the fit, not after it.
     rcal::outfile::check_target(&args.output)?;
-    let inputs: Vec<&std::path::Path> = [Some(&args.demos), args.dynamics.as_ref(), args.env.mdp.as_ref()]
-        .into_iter()
-        .flatten()
-        .map(PathBuf::as_path)
-        .collect();
+    let inputs: Vec<&std::path::Path> = [
+        Some(&args.demos),
+        args.dynamics.as_ref(),
+        args.env.mdp.as_ref(),
+    ]
+    .into_iter()
+    .flatten()
+    .map(PathBuf::as_path)
+    .collect();
     rcal::outfile::check_not_input(&args.output, &inputs)?;
     let mdp = args.env.load()?;
     let (ns, na) = (mdp.num_states(), mdp.num_actions());

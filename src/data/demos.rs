@@ -43,8 +43,12 @@ pub fn parse_demos(
         let shape = if line == 1 {
             crate::limits::json_shape(raw, "an object")
         } else {
-            crate::limits::json_shape(raw.trim_start_matches('\u{feff}'), "an object")
-                .or_else(|| raw.starts_with('\u{feff}').then(|| "a byte-order mark (U+FEFF) in the middle of the file".into()))
+            crate::limits::json_shape(raw.trim_start_matches('\u{feff}'), "an object").or_else(
+                || {
+                    raw.starts_with('\u{feff}')
+                        .then(|| "a byte-order mark (U+FEFF) in the middle of the file".into())
+                },
+            )
         };
         if let Some(message) = shape {
             return Err(DataError::Parse { line, message });

@@ -247,12 +247,7 @@ impl<'a> Experiment<'a> {
         }
         // Never more threads than runs to do (nor than the limit).
         let threads = match options.threads {
-            Some(t) => crate::limits::at_most(
-                "threads",
-                t,
-                crate::limits::MAX_THREADS,
-                "threads",
-            )?,
+            Some(t) => crate::limits::at_most("threads", t, crate::limits::MAX_THREADS, "threads")?,
             None => rayon::current_num_threads().min(crate::limits::MAX_THREADS),
         };
         let pool = rayon::ThreadPoolBuilder::new()

@@ -54,9 +54,15 @@ impl Manifest {
     pub fn check_member(&self, record: &RunRecord) -> std::result::Result<(), String> {
         let c = &self.config;
         let why = if record.config_id != self.config_id {
-            format!("belongs to config {}, not {}", record.config_id, self.config_id)
+            format!(
+                "belongs to config {}, not {}",
+                record.config_id, self.config_id
+            )
         } else if record.experiment != self.experiment {
-            format!("is a run of experiment {}, not {}", record.experiment, self.experiment)
+            format!(
+                "is a run of experiment {}, not {}",
+                record.experiment, self.experiment
+            )
         } else if record.seed != c.seed {
             format!("has seed {}, not {}", record.seed, c.seed)
         } else if !self
@@ -68,7 +74,10 @@ impl Manifest {
         } else if !c.horizons.contains(&record.h_e) {
             format!("has H_E = {}, not in the grid", record.h_e)
         } else if record.dataset >= c.datasets {
-            format!("has dataset {}, the plan has {}", record.dataset, c.datasets)
+            format!(
+                "has dataset {}, the plan has {}",
+                record.dataset, c.datasets
+            )
         } else {
             match (c.experiment.is_garnet(), record.garnet) {
                 (true, Some(g)) if g < c.garnets => return Ok(()),
@@ -78,7 +87,10 @@ impl Manifest {
                 (false, Some(_)) => "has a garnet on the Highway".to_string(),
             }
         };
-        Err(format!("run {} {why}: it is not part of the plan", record.identity()))
+        Err(format!(
+            "run {} {why}: it is not part of the plan",
+            record.identity()
+        ))
     }
 
     /// `Ok(())` when `other` is the same configuration, else an error naming `path` and the
@@ -316,8 +328,7 @@ impl Summary {
 /// must agree.
 pub(crate) fn settle(records: &[RunRecord]) -> Result<Vec<(String, &RunRecord)>> {
     // Stable sort: records of one run keep their file order.
-    let mut sorted: Vec<(String, &RunRecord)> =
-        records.iter().map(|r| (r.identity(), r)).collect();
+    let mut sorted: Vec<(String, &RunRecord)> = records.iter().map(|r| (r.identity(), r)).collect();
     sorted.sort_by(|a, b| a.0.cmp(&b.0));
     let mut out: Vec<(String, &RunRecord)> = Vec::with_capacity(sorted.len());
     for (id, r) in sorted {
@@ -499,7 +510,10 @@ fn refuse_losing_results(
             context: summary_path.display().to_string(),
             source,
         })?;
-        let had = old.get("finished_runs").and_then(Value::as_u64).unwrap_or(0);
+        let had = old
+            .get("finished_runs")
+            .and_then(Value::as_u64)
+            .unwrap_or(0);
         let have = settle(records)?.len() as u64;
         if had > have {
             return refuse(format!(

@@ -488,7 +488,8 @@ fn rewards_too_large_for_f64_are_errors() {
 fn value_iteration_sweep_bound_is_the_contraction_bound() {
     // One state, reward 1, gamma 0.5: threshold = tol (1 - g) / (2 g) = tol / 2, and
     // 0.5^k <= tol / 2 at k = ceil(log2(2 / tol)); tol = 1e-3: ceil(10.97) = 11, plus 1.
-    let mut b = crate::mdp::SparseMdpBuilder::new(1, 1, 0.5, crate::mdp::Duplicates::Reject).unwrap();
+    let mut b =
+        crate::mdp::SparseMdpBuilder::new(1, 1, 0.5, crate::mdp::Duplicates::Reject).unwrap();
     b.push(1.0, &[(0, 1.0)]).unwrap();
     let mdp = b.finish(None).unwrap();
     assert_eq!(value_iteration_sweeps(&mdp, 1e-3), 12.0);
@@ -505,7 +506,8 @@ fn value_iteration_sweep_bound_is_the_contraction_bound() {
 fn a_common_offset_never_ties_a_suboptimal_action() {
     // algorithms.md: R = [[1e9, 1e9 + 1]] must give action 1, whatever gamma.
     for gamma in [0.0, 0.5, 0.9, 0.99] {
-        let mut b = crate::mdp::SparseMdpBuilder::new(1, 2, gamma, crate::mdp::Duplicates::Reject).unwrap();
+        let mut b =
+            crate::mdp::SparseMdpBuilder::new(1, 2, gamma, crate::mdp::Duplicates::Reject).unwrap();
         b.push(1e9, &[(0, 1.0)]).unwrap();
         b.push(1e9 + 1.0, &[(0, 1.0)]).unwrap();
         let mdp = b.finish(None).unwrap();

@@ -22,7 +22,11 @@ impl Run {
     pub fn clean_failure(&self) -> &str {
         assert_eq!(self.code, Some(1), "expected exit 1: {self:?}");
         assert!(!self.err.contains("panicked"), "{self:?}");
-        let lines: Vec<&str> = self.err.lines().filter(|l| l.starts_with("error:")).collect();
+        let lines: Vec<&str> = self
+            .err
+            .lines()
+            .filter(|l| l.starts_with("error:"))
+            .collect();
         assert_eq!(lines.len(), 1, "one error line expected: {self:?}");
         lines[0]
     }
@@ -34,10 +38,7 @@ pub const MEMORY_KIB: u64 = 1_000_000;
 
 /// Run `rcal args` in `dir` under [`MEMORY_KIB`] and a 60 s deadline.
 pub fn rcal_in(dir: &Path, args: &[&str]) -> Run {
-    let mut script = format!("ulimit -v {MEMORY_KIB}; exec \"$0\"");
-    for i in 0..args.len() {
-        script.push_str(&format!(" \"${}\"", i + 1));
-    }
+    let script = format!("ulimit -v {MEMORY_KIB}; exec \"$0\" \"$@\"");
     let mut child = Command::new("sh")
         .arg("-c")
         .arg(&script)
@@ -97,7 +98,10 @@ pub fn mdp_text(gamma: f64, rewards: &[&[f64]]) -> String {
         .map(|r| {
             format!(
                 "[{}]",
-                r.iter().map(|x| format!("{x:?}")).collect::<Vec<_>>().join(", ")
+                r.iter()
+                    .map(|x| format!("{x:?}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             )
         })
         .collect();

@@ -113,16 +113,16 @@ fn a_full_stdout_is_a_one_line_error() {
 fn a_closed_pipe_ends_quietly_with_status_141() {
     let d = setup("stdout-pipe");
     for args in printers() {
-        // The reading end is closed before the command writes anything.
-        let mut child = rcal()
+        // The reading end is closed before the command starts.
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let o = rcal()
             .args(&args)
             .current_dir(&d)
-            .stdout(Stdio::piped())
+            .stdout(writer)
             .stderr(Stdio::piped())
-            .spawn()
+            .output()
             .unwrap();
-        drop(child.stdout.take());
-        let o = child.wait_with_output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(141), "{args:?}: {err}");
         assert!(

@@ -109,12 +109,16 @@ fn failed_runs_are_counted_exit_non_zero_and_are_retried() {
     let again = rcal_in(&d, &["summarize", "e"]);
     assert_eq!(again.code, Some(0));
     assert_eq!(summary(&e)["results"][0]["runs"], 2);
-    let t: Vec<f64> = runs(&e)[2..]
-        .iter()
-        .map(|r| r["t"].as_f64().unwrap())
-        .collect();
-    let t0: Vec<f64> = good.iter().map(|r| r["t"].as_f64().unwrap()).collect();
-    assert_eq!(t, t0);
+    // Run order depends on the threads: compare by dataset.
+    let by_dataset = |rs: &[Value]| {
+        let mut v: Vec<(u64, f64)> = rs
+            .iter()
+            .map(|r| (r["dataset"].as_u64().unwrap(), r["t"].as_f64().unwrap()))
+            .collect();
+        v.sort_by(|a, b| a.0.cmp(&b.0));
+        v
+    };
+    assert_eq!(by_dataset(&runs(&e)[2..]), by_dataset(&good));
 }
 
 #[test]

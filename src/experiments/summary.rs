@@ -416,9 +416,13 @@ pub fn summarize(dirs: &[PathBuf], out: &Path) -> Result<Summary> {
         if held_dirs.iter().any(|d| same_dir(d, dir)) {
             continue;
         }
+        // A folder that does not exist is named by the read of its config.json below.
+        if !dir.is_dir() {
+            continue;
+        }
         if same_dir(dir, out) {
             locks.push(Some(crate::lock::FolderLock::exclusive(dir)?));
-        } else if dir.is_dir() {
+        } else {
             locks.push(crate::lock::FolderLock::shared(dir)?);
         }
         held_dirs.push(dir);

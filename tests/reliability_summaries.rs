@@ -115,7 +115,7 @@ fn failed_runs_are_counted_exit_non_zero_and_are_retried() {
             .iter()
             .map(|r| (r["dataset"].as_u64().unwrap(), r["t"].as_f64().unwrap()))
             .collect();
-        v.sort_by(|a, b| a.0.cmp(&b.0));
+        v.sort_by_key(|a| a.0);
         v
     };
     assert_eq!(by_dataset(&runs(&e)[2..]), by_dataset(&good));

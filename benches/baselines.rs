@@ -1,5 +1,6 @@
 //! Benchmarks of the baselines: LSPI on the Highway (one-hot features) and on Garnets (Gaussian
-//! ALD features), and the full SCIRL and relative-entropy fits on the Highway.
+//! ALD features), and the full SCIRL and relative-entropy fits on the Highway and on runs of
+//! `garnet-random --preset paper`.
 //!
 //! Run briefly with `cargo bench --bench baselines -- --warm-up-time 1 --measurement-time 3`.
 
@@ -11,6 +12,10 @@ use rcal::baselines::{
 };
 use rcal::data::{Demonstrations, sample_trajectories};
 use rcal::env::{Garnet, GarnetParams, Highway};
+use rcal::evaluation::Evaluator;
+use rcal::experiments::{
+    Environment, ExperimentConfig, ExperimentKind, Preset, StandardEnvironment, dataset,
+};
 use rcal::mdp::SparseMdp;
 use rcal::policy::{DeterministicPolicy, UniformPolicy};
 use rcal::rng::seeded;
@@ -100,9 +105,51 @@ fn garnets(c: &mut Criterion) {
     group.finish();
 }
 
+/// The whole SCIRL and RE fits (ALD features, the IRL step, LSPI and the greedy policy over
+/// every state) of runs of `garnet-random --preset paper`, on the experiment's own datasets:
+/// `(garnet, H_E, dataset)`, with 1 x `H_E` expert + 100 x 10 random transitions.
+fn garnet_fits(c: &mut Criterion) {
+    let config = ExperimentConfig::preset(ExperimentKind::GarnetRandom, Preset::Paper);
+    let env = StandardEnvironment::of(&config);
+    let mut group = c.benchmark_group("irl_fit_garnet_random");
+    for (g, h_e, d) in [(5usize, 400usize, 80usize), (54, 50, 43)] {
+        let mdp = env.mdp(g, config.seed).unwrap();
+        let expert = Evaluator::new(&mdp).unwrap().expert().policy.clone();
+        let expert = DeterministicPolicy::new(expert, mdp.num_actions()).unwrap();
+        let demos = dataset(&config, &mdp, &expert, g, h_e, d).unwrap();
+        let task = Task::new(&mdp);
+        let fits: [(&str, Box<dyn Apprentice>); 2] = [
+            (
+                "scirl",
+                Box::new(ScirlParams {
+                    features: FeatureKind::Gaussian,
+                    ..ScirlParams::default()
+                }),
+            ),
+            (
+                "re",
+                Box::new(RelativeEntropyParams {
+                    features: FeatureKind::Gaussian,
+                    ..RelativeEntropyParams::default()
+                }),
+            ),
+        ];
+        for (name, a) in fits {
+            let id = format!("{name}_garnet{g}_states{}_he{h_e}", mdp.num_states());
+            group.bench_function(BenchmarkId::from_parameter(id), |b| {
+                b.iter(|| {
+                    let model = a.fit(&task, &demos, &mut seeded(0)).unwrap();
+                    model.policy(&task).unwrap()
+                })
+            });
+        }
+    }
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(10).without_plots();
-    targets = highway, garnets
+    targets = highway, garnets, garnet_fits
 }
 criterion_main!(benches);

@@ -333,10 +333,11 @@ impl Dictionary {
             out.extend((0..self.counts[group]).map(|k| (k, 1.0)));
             return;
         }
+        let table = &*NEG_EXP;
         for (k, c) in self.coords[group].chunks_exact(d).enumerate() {
             let d2 = squared_distance_within(x, c, r2);
             if d2 <= r2 {
-                out.push((k, (-d2).exp()));
+                out.push((k, neg_exp(d2, table)));
             }
         }
     }
@@ -361,6 +362,25 @@ impl Dictionary {
                 self.state_dim
             ))
         }
+    }
+}
+
+/// The length of the table of `exp(-k)` for whole `k`.
+const NEG_EXP_LEN: usize = 32;
+
+/// `exp(-k)` for `k = 0, 1, ..., NEG_EXP_LEN - 1`, computed by the same `f64::exp`.
+static NEG_EXP: std::sync::LazyLock<[f64; NEG_EXP_LEN]> =
+    std::sync::LazyLock::new(|| std::array::from_fn(|k| (-(k as f64)).exp()));
+
+/// `exp(-d2)`, read from `table` when `d2` is a whole number below [`NEG_EXP_LEN`] (on grid
+/// states, such as the Garnets', every squared distance is one): the table holds `exp` of the
+/// same argument, so the value is the same bit for bit.
+#[inline]
+fn neg_exp(d2: f64, table: &[f64; NEG_EXP_LEN]) -> f64 {
+    if d2 < NEG_EXP_LEN as f64 && d2 == d2.trunc() {
+        table[d2 as usize]
+    } else {
+        (-d2).exp()
     }
 }
 
@@ -452,6 +472,18 @@ mod tests {
         assert!(g.check(4, 3, 1).is_ok());
         assert!(g.check(5, 3, 1).is_err());
         assert!(f.check(4, 2, 1).is_err());
+    }
+
+    #[test]
+    fn the_exp_table_gives_exp_bit_for_bit() {
+        let table = &*NEG_EXP;
+        for k in 0..40 {
+            for frac in [0.0, 0.25, 0.5, 1e-9] {
+                let d2 = k as f64 + frac;
+                assert_eq!(neg_exp(d2, table).to_bits(), (-d2).exp().to_bits(), "{d2}");
+            }
+        }
+        assert_eq!(table[2], (-2.0f64).exp());
     }
 
     #[test]

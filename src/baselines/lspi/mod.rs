@@ -1,0 +1,319 @@
+//! Least-squares policy iteration (LSPI) with LSTDQ, on any linear [`Features`].
+//!
+//! From `w_0 = 0`, each iteration takes the greedy policy of `q_w(s, a) = w . phi(s, a)` (ties to
+//! the lowest action, [`argmax_lowest`]) at every sampled next state, and solves LSTDQ:
+//!
+//! ```text
+//! A = sum_j phi(s_j, a_j) (phi(s_j, a_j) - gamma phi(s'_j, pi(s'_j)))^T,   b = sum_j phi(s_j, a_j) r_j,
+//! w' = (A + ridge I)^{-1} b
+//! ```
+//!
+//! until `||w' - w||_2 < tolerance` or `max_iterations` solves (defaults: ridge 0.1, tolerance
+//! 0.01, 50 iterations). Every transition bootstraps from its next state: the last transition of
+//! a trajectory is not terminal. A solve that fails (a singular matrix, a non-finite solution, a
+//! residual above `1e-8` relative) is an error, never a silent reuse of the old weights. Reaching
+//! the iteration cap is not an error: the last weights are returned with `converged = false`.
+//!
+//! ## Linear algebra
+//! A feature that is zero at every sampled `(s_j, a_j)` has a zero row in `A` and a zero entry in
+//! `b`, so with `ridge > 0` its weight is exactly 0: the system is solved on the active features
+//! only (on the Highway, the distinct sampled pairs rather than all 3,645). The system is
+//! assembled from the sparse feature vectors and solved with faer: a sparse LU when `A` is
+//! sparse (one-hot features), a dense LU with partial pivoting when it would fill more than 5% of
+//! its entries or has at most 200 rows (Gaussian features). The dense `A` is kept between
+//! iterations and updated only for the samples whose greedy next action changed, the outer
+//! products batched by (action, next action) into dense products when their supports overlap
+//! (the Gaussian features of one action are contiguous). Later iterations change `A` by a
+//! low-rank term (one rank per sample whose greedy next action changed), so they reuse the LU
+//! factors of an earlier iteration through the Woodbury identity while few samples changed,
+//! and factorise afresh otherwise; every solution passes a residual check against the current
+//! `A` (a Woodbury solution that fails it is recomputed by a fresh LU).
+//!
+//! The policy determines the system: a greedy policy seen at an earlier iteration `j` gives
+//! `w_j` again, and the iterates cycle from there. LSPI detects this and returns what the
+//! remaining iterations would give (the iterate at the cap, unconverged, or the cycle's end when
+//! its last change is below the tolerance), without solving again; an unchanged policy is the
+//! cycle of length 1 (converged).
+//!
+//! ## References
+//! - M. G. Lagoudakis, R. Parr. Least-squares policy iteration. *Journal of Machine Learning
+//!   Research* 4, 2003.
+
+mod lstdq;
+mod sparse_lu;
+mod woodbury;
+
+use ndarray::ArrayView2;
+use serde::{Deserialize, Serialize};
+
+use super::BaselineError;
+use super::features::{Features, sparse_dot};
+use crate::data::{DataError, check_transition};
+use crate::error::Result;
+use crate::params::{self, ParamError, ParamGuard};
+use crate::solve::argmax_lowest;
+use lstdq::System;
+use woodbury::Dense;
+
+pub use woodbury::WOODBURY_MAX_RANK;
+
+/// Density of `A` above which the dense LU is used.
+pub const DENSE_FRACTION: f64 = 0.05;
+/// Active-feature count at or below which the dense LU is used.
+pub const DENSE_MAX_SMALL: usize = 200;
+/// Relative residual `||M w - b||_inf / (||M||_inf ||w||_inf + ||b||_inf)` above which a solve
+/// counts as failed.
+pub const RESIDUAL_TOLERANCE: f64 = 1e-8;
+
+/// The LSPI solver and its parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Lspi {
+    /// Ridge added to the diagonal of `A`, `>= 0`. Default `0.1`.
+    pub ridge: f64,
+    /// Stop when `||w' - w||_2 < tolerance`, `> 0`. Default `0.01`.
+    pub tolerance: f64,
+    /// Cap on LSTDQ solves, `>= 1`. Default 50.
+    pub max_iterations: usize,
+    /// Dense or sparse LU. Default [`LinearSolver::Auto`].
+    pub solver: LinearSolver,
+}
+
+/// Which LU factorisation LSTDQ uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LinearSolver {
+    /// Dense when `A` fills more than [`DENSE_FRACTION`] of its entries or has at most
+    /// [`DENSE_MAX_SMALL`] rows, sparse otherwise. The default.
+    #[default]
+    Auto,
+    /// Dense LU with partial pivoting.
+    Dense,
+    /// Sparse LU.
+    Sparse,
+}
+
+impl Default for Lspi {
+    fn default() -> Self {
+        Lspi {
+            ridge: 0.1,
+            tolerance: 0.01,
+            max_iterations: 50,
+            solver: LinearSolver::Auto,
+        }
+    }
+}
+
+impl ParamGuard for Lspi {
+    fn check(&self) -> Result<(), ParamError> {
+        params::non_negative("ridge", self.ridge)?;
+        params::positive("tolerance", self.tolerance)?;
+        params::at_least_one("iterations", self.max_iterations)
+    }
+}
+
+/// One transition with its reward, as LSPI consumes it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    /// `s`.
+    pub state: usize,
+    /// `a`.
+    pub action: usize,
+    /// `s'`.
+    pub next_state: usize,
+    /// `r(s, a)`.
+    pub reward: f64,
+}
+
+/// The result of [`Lspi::solve`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LspiSolution {
+    /// The weights `w` of `q(s, a) = w . phi(s, a)`, one per feature.
+    pub weights: Vec<f64>,
+    /// LSPI iterations done (an iteration whose greedy policy equals the previous one skips its
+    /// solve: the system, hence the solution, is the same).
+    pub iterations: usize,
+    /// Whether the last change `||w' - w||_2` was below the tolerance.
+    pub converged: bool,
+    /// The last change `||w' - w||_2`.
+    pub last_change: f64,
+    /// LU factorisations done: the other iterations were solved by a low-rank (Woodbury) update
+    /// of an earlier factorisation, or needed no solve.
+    pub factorisations: usize,
+}
+
+impl Lspi {
+    /// Run LSPI on `samples` with the features `features`; `state_features` has one row per state
+    /// (the task's features), `gamma` is the discount.
+    pub fn solve(
+        &self,
+        features: &dyn Features,
+        state_features: ArrayView2<'_, f64>,
+        num_actions: usize,
+        gamma: f64,
+        samples: &[Sample],
+    ) -> Result<LspiSolution> {
+        self.check()?;
+        params::discount("gamma", gamma)?;
+        let num_states = state_features.nrows();
+        features
+            .check(num_states, num_actions, state_features.ncols())
+            .map_err(BaselineError::Features)?;
+        if samples.is_empty() {
+            return Err(DataError::Empty("the LSPI sample set".into()).into());
+        }
+        for (i, s) in samples.iter().enumerate() {
+            let t = crate::data::Transition {
+                trajectory: 0,
+                step: 0,
+                state: s.state,
+                action: s.action,
+                next_state: s.next_state,
+            };
+            check_transition(&t, num_states, num_actions, || format!("LSPI sample {i}"))?;
+            if !s.reward.is_finite() {
+                return Err(BaselineError::NonFinite(format!(
+                    "the reward of LSPI sample {i} is {}",
+                    s.reward
+                ))
+                .into());
+            }
+        }
+        let sys = System::assemble(self, features, state_features, num_actions, samples)?;
+        let dense = match self.solver {
+            LinearSolver::Dense => true,
+            LinearSolver::Sparse => false,
+            LinearSolver::Auto => {
+                sys.m <= DENSE_MAX_SMALL || {
+                    let est: usize = (0..samples.len())
+                        .map(|j| {
+                            let k = sys.slots[j] * num_actions;
+                            let widest = sys.next[k..k + num_actions]
+                                .iter()
+                                .map(Vec::len)
+                                .max()
+                                .unwrap_or(0);
+                            sys.phi[j].len() * (sys.phi[j].len() + widest)
+                        })
+                        .sum();
+                    est as f64 > DENSE_FRACTION * (sys.m as f64) * (sys.m as f64)
+                }
+            }
+        };
+        let mut w = vec![0.0; sys.m];
+        let mut policy = vec![usize::MAX; samples.len()];
+        let mut dense_state: Option<Dense> = None;
+        let mut scores = vec![0.0; num_actions];
+        let mut last_change = f64::INFINITY;
+        // (greedy action at each distinct next state, weights) of iterations 1, 2, ...
+        let mut history: Vec<(Vec<usize>, Vec<f64>)> = Vec::new();
+        let mut factorisations = 0;
+        let distance = |a: &[f64], b: &[f64]| -> f64 {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| (x - y) * (x - y))
+                .sum::<f64>()
+                .sqrt()
+        };
+        for iteration in 1..=self.max_iterations {
+            let mut greedy = Vec::with_capacity(sys.num_slots);
+            for k in 0..sys.num_slots {
+                for (a, q) in scores.iter_mut().enumerate() {
+                    *q = sparse_dot(&sys.next[k * num_actions + a], &w);
+                }
+                greedy.push(argmax_lowest(&scores));
+            }
+            // The policy determines the system: a policy seen at iteration j gives w_j again,
+            // and the iterates cycle with period `iteration - j` from there.
+            if let Some(j) = history.iter().position(|(g, _)| *g == greedy) {
+                let period = history.len() - j;
+                let wrap = distance(&history[j].1, &w);
+                if wrap < self.tolerance {
+                    let w = &history[j].1;
+                    return Ok(sys.solution(
+                        features.dim(),
+                        w,
+                        iteration,
+                        true,
+                        wrap,
+                        factorisations,
+                    ));
+                }
+                // the changes inside the cycle were all seen (and were not below the
+                // tolerance): the cap is reached
+                let at = |t: usize| &history[j + (t - 1 - j) % period].1;
+                let last = self.max_iterations;
+                let change = distance(at(last), at(last - 1));
+                return Ok(sys.solution(
+                    features.dim(),
+                    at(last),
+                    last,
+                    false,
+                    change,
+                    factorisations,
+                ));
+            }
+            let new_policy: Vec<usize> = sys.slots.iter().map(|&k| greedy[k]).collect();
+            let w_new = if dense {
+                let d = dense_state.get_or_insert_with(|| Dense::new(sys.m, samples.len()));
+                sys.update_dense(&mut d.a, &policy, &new_policy, num_actions, gamma);
+                let before = d.factorisations;
+                let w = d.solve(&sys, &new_policy, num_actions, gamma, self.ridge, iteration)?;
+                factorisations += d.factorisations - before;
+                w
+            } else {
+                factorisations += 1;
+                self.solve_sparse(&sys, &new_policy, num_actions, gamma, iteration)?
+            };
+            policy = new_policy;
+            last_change = distance(&w_new, &w);
+            w = w_new;
+            if last_change < self.tolerance {
+                return Ok(sys.solution(
+                    features.dim(),
+                    &w,
+                    iteration,
+                    true,
+                    last_change,
+                    factorisations,
+                ));
+            }
+            history.push((greedy, w.clone()));
+        }
+        Ok(sys.solution(
+            features.dim(),
+            &w,
+            self.max_iterations,
+            false,
+            last_change,
+            factorisations,
+        ))
+    }
+}
+
+/// `Ok` when `w` is finite and its residual `residual` is within [`RESIDUAL_TOLERANCE`] of the
+/// scale `row_norm ||w||_inf + ||b||_inf`; else the failed solve of `iteration`.
+fn check_solution(
+    w: &[f64],
+    b: &[f64],
+    residual: f64,
+    row_norm: f64,
+    iteration: usize,
+) -> Result<()> {
+    let fail =
+        |reason: String| -> crate::Error { BaselineError::Solve { iteration, reason }.into() };
+    if let Some(v) = w.iter().find(|v| !v.is_finite()) {
+        return Err(fail(format!(
+            "the LSTDQ matrix is singular (the solution has a weight {v})"
+        )));
+    }
+    let wmax = w.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let bmax = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let scale = row_norm * wmax + bmax;
+    if residual.is_nan() || residual > RESIDUAL_TOLERANCE * scale {
+        return Err(fail(format!(
+            "the LU solve is inaccurate: residual {residual:e} against a scale of {scale:e}"
+        )));
+    }
+    Ok(())
+}

@@ -334,10 +334,22 @@ impl Dictionary {
             return;
         }
         let table = &*NEG_EXP;
-        for (k, c) in self.coords[group].chunks_exact(d).enumerate() {
-            let d2 = squared_distance_within(x, c, r2);
-            if d2 <= r2 {
-                out.push((k, neg_exp(d2, table)));
+        let coords = &self.coords[group];
+        // the Garnets have 2 to 5 state features: a loop of known length, without branches
+        match (d, x.len() == d) {
+            (1, true) => kernels_of_fixed_dim::<1>(coords, x, r2, table, out),
+            (2, true) => kernels_of_fixed_dim::<2>(coords, x, r2, table, out),
+            (3, true) => kernels_of_fixed_dim::<3>(coords, x, r2, table, out),
+            (4, true) => kernels_of_fixed_dim::<4>(coords, x, r2, table, out),
+            (5, true) => kernels_of_fixed_dim::<5>(coords, x, r2, table, out),
+            (6, true) => kernels_of_fixed_dim::<6>(coords, x, r2, table, out),
+            _ => {
+                for (k, c) in coords.chunks_exact(d).enumerate() {
+                    let d2 = squared_distance_within(x, c, r2);
+                    if d2 <= r2 {
+                        out.push((k, neg_exp(d2, table)));
+                    }
+                }
             }
         }
     }
@@ -381,6 +393,33 @@ fn neg_exp(d2: f64, table: &[f64; NEG_EXP_LEN]) -> f64 {
         table[d2 as usize]
     } else {
         (-d2).exp()
+    }
+}
+
+/// [`Dictionary::group_kernels`] for centres of `D` coordinates (`x.len() == D`). The squared
+/// distance is summed in the same order as [`squared_distance_within`], in full: a centre it
+/// keeps has the same distance bit for bit, and a centre whose partial sum exceeded `r2` has a
+/// full sum above it too.
+#[inline]
+fn kernels_of_fixed_dim<const D: usize>(
+    coords: &[f64],
+    x: &[f64],
+    r2: f64,
+    table: &[f64; NEG_EXP_LEN],
+    out: &mut Vec<(usize, f64)>,
+) {
+    let Ok(x) = <&[f64; D]>::try_from(x) else {
+        return;
+    };
+    for (k, c) in coords.chunks_exact(D).enumerate() {
+        let mut d2 = 0.0;
+        for i in 0..D {
+            let t = x[i] - c[i];
+            d2 += t * t;
+        }
+        if d2 <= r2 {
+            out.push((k, neg_exp(d2, table)));
+        }
     }
 }
 
@@ -484,6 +523,41 @@ mod tests {
             }
         }
         assert_eq!(table[2], (-2.0f64).exp());
+    }
+
+    #[test]
+    fn fixed_dimension_kernels_match_the_direct_formula() {
+        // every dimension, whole and fractional coordinates, centres inside and beyond the
+        // cutoff: the same entries as exp(-||x - c||^2) summed coordinate by coordinate
+        for d in 1..=7 {
+            let mut dict = Dictionary::new(d, 1, 1e-12).unwrap();
+            let centres: Vec<Vec<f64>> = (0..40)
+                .map(|j| {
+                    (0..d)
+                        .map(|i| ((j * 7 + i * 3) % 11) as f64 * 0.75)
+                        .collect()
+                })
+                .collect();
+            for c in &centres {
+                dict.push(0, c).unwrap();
+            }
+            let x: Vec<f64> = centres[3].iter().map(|v| v + 0.25).collect();
+            let mut got = Vec::new();
+            dict.group_kernels(0, &x, &mut got);
+            let expected: Vec<(usize, f64)> = centres
+                .iter()
+                .enumerate()
+                .filter_map(|(k, c)| {
+                    let d2: f64 = x.iter().zip(c).map(|(a, b)| (a - b) * (a - b)).sum();
+                    (d2 <= -(1e-12f64).ln()).then(|| (k, (-d2).exp()))
+                })
+                .collect();
+            assert!(
+                !expected.is_empty() && expected.len() < centres.len(),
+                "d = {d}"
+            );
+            assert_eq!(got, expected, "d = {d}");
+        }
     }
 
     #[test]

@@ -147,9 +147,25 @@ fn garnet_fits(c: &mut Criterion) {
     group.finish();
 }
 
+/// The kernel that bounds LSPI on Gaussian features: one dense LU with partial pivoting of an
+/// `m x m` matrix (`2 m^3 / 3` flops), at the sizes of the Garnet runs' feature sets.
+fn dense_lu(c: &mut Criterion) {
+    let mut group = c.benchmark_group("dense_lu");
+    for m in [400usize, 800] {
+        let a = faer::Mat::<f64>::from_fn(m, m, |i, j| {
+            let h = ((i * 31 + j * 17) % 101) as f64 / 101.0;
+            if i == j { h + m as f64 } else { h }
+        });
+        group.bench_function(BenchmarkId::from_parameter(m), |b| {
+            b.iter(|| a.partial_piv_lu())
+        });
+    }
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(10).without_plots();
-    targets = highway, garnets, garnet_fits
+    targets = highway, garnets, garnet_fits, dense_lu
 }
 criterion_main!(benches);

@@ -82,3 +82,69 @@ fn garnet_random_runs_give_the_pinned_criterion() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+/// Where a run's time goes: for each pinned run, the sizes and LSPI's work (LSPI with the true
+/// reward on the run's ALD features) and the wall time of each step. Run with
+/// `cargo test --release --test baselines_pinned -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn cost_of_the_pinned_runs() {
+    use rcal::baselines::{AldParams, Features, Lspi, Sample, ald_pairs};
+    use std::time::Instant;
+    let config = ExperimentConfig::preset(ExperimentKind::GarnetRandom, Preset::Paper);
+    let env = StandardEnvironment::of(&config);
+    println!(
+        "garnet states actions H_E samples features iterations factorisations ald_ms lspi_ms policy_ms lu_gflop"
+    );
+    for &(name, g, h_e, d, _) in PINNED.iter().filter(|p| p.0 == "lspi") {
+        let _ = name;
+        let mdp = env.mdp(g, config.seed).unwrap();
+        let evaluator = Evaluator::new(&mdp).unwrap();
+        let expert =
+            DeterministicPolicy::new(evaluator.expert().policy.clone(), mdp.num_actions()).unwrap();
+        let demos = dataset(&config, &mdp, &expert, g, h_e, d).unwrap();
+        let x = mdp.features().view();
+        let na = mdp.num_actions();
+        let t0 = Instant::now();
+        let phi = ald_pairs(x, na, &demos, &AldParams::default()).unwrap();
+        let t1 = Instant::now();
+        let samples: Vec<Sample> = demos
+            .dynamics()
+            .map(|t| Sample {
+                state: t.state,
+                action: t.action,
+                next_state: t.next_state,
+                reward: mdp.rewards()[mdp.pair(t.state, t.action)],
+            })
+            .collect();
+        let sol = Lspi::default()
+            .solve(&phi, x, na, config.gamma, &samples)
+            .unwrap();
+        let t2 = Instant::now();
+        let mut buf = Vec::new();
+        let mut acc = 0.0;
+        for s in 0..mdp.num_states() {
+            let row = x.row(s).to_vec();
+            for a in 0..na {
+                buf.clear();
+                phi.phi(s, &row, a, &mut buf);
+                acc += buf.iter().map(|&(i, v)| v * sol.weights[i]).sum::<f64>();
+            }
+        }
+        let t3 = Instant::now();
+        assert!(acc.is_finite());
+        let m = phi.dim() as f64;
+        println!(
+            "{g} {} {na} {h_e} {} {} {} {} {:.1} {:.1} {:.1} {:.2}",
+            mdp.num_states(),
+            samples.len(),
+            phi.dim(),
+            sol.iterations,
+            sol.factorisations,
+            (t1 - t0).as_secs_f64() * 1e3,
+            (t2 - t1).as_secs_f64() * 1e3,
+            (t3 - t2).as_secs_f64() * 1e3,
+            2.0 / 3.0 * m * m * m * sol.factorisations as f64 / 1e9,
+        );
+    }
+}

@@ -35,6 +35,12 @@
 //! its last change is below the tolerance), without solving again; an unchanged policy is the
 //! cycle of length 1 (converged).
 //!
+//! ## Files
+//! This file holds the parameters and the policy-iteration loop; `lstdq.rs` the system (the
+//! samples' sparse features in active indices, `b`, the outer-product updates of the dense `A`);
+//! `woodbury.rs` the dense LU and its reuse through the Woodbury identity; `sparse_lu.rs` the
+//! sparse LU.
+//!
 //! ## References
 //! - M. G. Lagoudakis, R. Parr. Least-squares policy iteration. *Journal of Machine Learning
 //!   Research* 4, 2003.

@@ -28,7 +28,9 @@ pub(super) struct System {
     pub(super) num_slots: usize,
     /// The action of each sample.
     pub(super) actions: Vec<usize>,
+    /// `b = sum_j phi(s_j, a_j) r_j`, in active indices.
     pub(super) b: Vec<f64>,
+    /// The feature index of each active index, increasing.
     pub(super) active: Vec<usize>,
 }
 

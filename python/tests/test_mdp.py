@@ -134,7 +134,7 @@ def test_messages_name_what_is_wrong():
         rcal.TabularMDP(sp.csr_matrix(np.full((5, 2), 0.5)), r, 0.9)
     with pytest.raises(ValueError, match="`state_features` has 3 entries, expected num_states = 2"):
         rcal.TabularMDP(t, r, 0.9, state_features=np.zeros((3, 1)))
-    with pytest.raises(ValueError, match=r"state_features\[1\]\[0\] = nan is not finite"):
+    with pytest.raises(ValueError, match=r"state_features\[1\]\[0\] = NaN is not finite"):
         rcal.TabularMDP(t, r, 0.9, state_features=[[0.0], [np.nan]])
     with pytest.raises(OSError, match="No such file"):
         rcal.TabularMDP.load("/nonexistent/m.json")

@@ -17,9 +17,14 @@ use crate::{to_py, value_error};
 /// `rcal::experiments::ExperimentConfig`).
 #[pyfunction]
 fn experiment_preset(experiment: &str, preset: &str) -> PyResult<String> {
-    let kind: ExperimentKind = experiment.parse().map_err(|e| to_py(rcal::Error::from(e)))?;
+    let kind: ExperimentKind = experiment
+        .parse()
+        .map_err(|e| to_py(rcal::Error::from(e)))?;
     let preset: Preset = preset.parse().map_err(|e| to_py(rcal::Error::from(e)))?;
-    Ok(serde_json::to_string(&ExperimentConfig::preset(kind, preset)).expect("a config serialises"))
+    Ok(
+        serde_json::to_string(&ExperimentConfig::preset(kind, preset))
+            .expect("a config serialises"),
+    )
 }
 
 /// Hands every finished run to a Python callable `progress(record_json, done, total)`.

@@ -139,7 +139,10 @@ impl PyFitted {
     fn __repr__(&self) -> String {
         format!(
             "Model(algorithm={:?}, num_states={}, num_actions={}, feature_dim={})",
-            self.model.algorithm, self.model.num_states, self.model.num_actions, self.model.feature_dim
+            self.model.algorithm,
+            self.model.num_states,
+            self.model.num_actions,
+            self.model.feature_dim
         )
     }
 }
@@ -157,7 +160,9 @@ fn transitions(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Transition>> 
         let a = int_array(&tuple.get_item(i)?, &format!("{what}: `{name}`"))?;
         let v = a.as_array();
         if v.ndim() != 1 {
-            return Err(value_error(format!("{what}: `{name}` must be one-dimensional")));
+            return Err(value_error(format!(
+                "{what}: `{name}` must be one-dimensional"
+            )));
         }
         cols.push(v.iter().copied().collect::<Vec<i64>>());
     }
@@ -305,7 +310,10 @@ fn boost_python(
             obj.insert(key.into(), Value::Null);
         }
         obj.insert("learner".into(), Value::from("python"));
-        obj.insert("estimator".into(), Value::from(estimator.repr()?.to_string()));
+        obj.insert(
+            "estimator".into(),
+            Value::from(estimator.repr()?.to_string()),
+        );
     }
     Ok(FittedModel::new(
         rcal.name(),
@@ -357,7 +365,16 @@ fn fit(
                 )));
             }
             let encoding = ActionEncoding::parse(action_encoding).map_err(value_error)?;
-            let model = boost_python(py, algorithm, overrides, estimator, encoding, mdp, demos, &mut rounds)?;
+            let model = boost_python(
+                py,
+                algorithm,
+                overrides,
+                estimator,
+                encoding,
+                mdp,
+                demos,
+                &mut rounds,
+            )?;
             (model, true)
         }
         None if booster => {
@@ -414,11 +431,50 @@ fn check_parameters(algorithm: &str, parameters: &str) -> PyResult<()> {
     apprentice(algorithm, &overrides).map(|_| ()).map_err(to_py)
 }
 
+/// Time `repeats` fits of `algorithm` in Rust alone (the data converted once, before timing):
+/// each fit and its greedy policy over every state, in seconds. The baseline of
+/// `python/bench/fit_highway.py`.
+#[pyfunction]
+#[pyo3(signature = (algorithm, parameters, mdp, expert, extra, repeats))]
+fn time_fit(
+    py: Python<'_>,
+    algorithm: &str,
+    parameters: &str,
+    mdp: &PyMdp,
+    expert: &Bound<'_, PyAny>,
+    extra: Option<&Bound<'_, PyAny>>,
+    repeats: usize,
+) -> PyResult<Vec<f64>> {
+    let overrides: Map<String, Value> = serde_json::from_str(parameters)
+        .map_err(|e| value_error(format!("parameters of algorithm `{algorithm}`: {e}")))?;
+    let expert = transitions(expert, "expert")?;
+    let extra = match extra {
+        Some(e) => transitions(e, "dynamics")?,
+        None => Vec::new(),
+    };
+    let demos = Demonstrations::new(expert, extra).map_err(|e| to_py(e.into()))?;
+    let a = apprentice(algorithm, &overrides).map_err(to_py)?;
+    let m = mdp.mdp.clone();
+    py.detach(move || {
+        let task = Task::new(&m);
+        (0..repeats)
+            .map(|_| {
+                let start = std::time::Instant::now();
+                let model = a.fit(&task, &demos, &mut rcal::rng::seeded(0))?;
+                std::hint::black_box(model.policy(&task)?);
+                Ok(start.elapsed().as_secs_f64())
+            })
+            .collect::<rcal::Result<Vec<f64>>>()
+    })
+    .map_err(to_py)
+}
+
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyFitted>()?;
     m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add_function(wrap_pyfunction!(default_parameters, m)?)?;
     m.add_function(wrap_pyfunction!(check_parameters, m)?)?;
+    m.add_function(wrap_pyfunction!(time_fit, m)?)?;
     m.add("ALGORITHMS", ALGORITHMS.to_vec())?;
     Ok(())
 }

@@ -50,7 +50,12 @@ impl ActionEncoding {
     }
 
     /// The estimator's input rows for `features` (one row each) with `actions`.
-    fn encode(self, features: ArrayView2<'_, f64>, actions: &[usize], num_actions: usize) -> Array2<f64> {
+    fn encode(
+        self,
+        features: ArrayView2<'_, f64>,
+        actions: &[usize],
+        num_actions: usize,
+    ) -> Array2<f64> {
         let (n, d) = features.dim();
         let w = self.width(num_actions);
         let mut x = Array2::zeros((n, d + w));
@@ -121,7 +126,8 @@ impl PyLearner {
         }
         let (clone, classifier) = match py.import("sklearn.base") {
             Ok(base) => {
-                let is_regressor: bool = base.call_method1("is_regressor", (estimator,))?.extract()?;
+                let is_regressor: bool =
+                    base.call_method1("is_regressor", (estimator,))?.extract()?;
                 (base.getattr("clone")?, !is_regressor)
             }
             Err(_) => (py.import("copy")?.getattr("deepcopy")?, true),
@@ -132,9 +138,10 @@ impl PyLearner {
             let row = features.row(s).to_vec();
             rows.entry(bits(&row)).or_insert(s);
         }
-        let pair_features = Array2::from_shape_fn((ns * num_actions, features.ncols()), |(p, j)| {
-            features[[p / num_actions, j]]
-        });
+        let pair_features =
+            Array2::from_shape_fn((ns * num_actions, features.ncols()), |(p, j)| {
+                features[[p / num_actions, j]]
+            });
         let actions: Vec<usize> = (0..ns * num_actions).map(|p| p % num_actions).collect();
         let inputs = encoding
             .encode(pair_features.view(), &actions, num_actions)
@@ -247,7 +254,10 @@ impl PyModel {
             let f = ArrayView2::from_shape((1, features.len()), features).expect("one row");
             let rows = ndarray::Array2::from_shape_fn((na, features.len()), |(_, j)| f[[0, j]]);
             let actions: Vec<usize> = (0..na).collect();
-            let x = self.encoding.encode(rows.view(), &actions, na).into_pyarray(py);
+            let x = self
+                .encoding
+                .encode(rows.view(), &actions, na)
+                .into_pyarray(py);
             let predicted = self.estimator.bind(py).call_method1("predict", (x,))?;
             predictions(&predicted, na)
         });

@@ -204,11 +204,11 @@ fn features_array(obj: &Bound<'_, PyAny>, ns: usize) -> PyResult<Array2<f64>> {
     let f = float_array(obj)?;
     let f = f.as_array();
     let f = match f.ndim() {
-        1 => f.to_owned().into_shape_with_order((f.len(), 1)).expect("a column"),
-        2 => f
+        1 => f
             .to_owned()
-            .into_dimensionality()
-            .expect("two dimensions"),
+            .into_shape_with_order((f.len(), 1))
+            .expect("a column"),
+        2 => f.to_owned().into_dimensionality().expect("two dimensions"),
         _ => {
             return Err(mdp_error(MdpError::Format(format!(
                 "`state_features` must be an array of shape (num_states, d); got {}",
@@ -229,7 +229,10 @@ fn features_array(obj: &Bound<'_, PyAny>, ns: usize) -> PyResult<Array2<f64>> {
 }
 
 /// A deterministic policy (one action per state) from an array-like of integers.
-pub(crate) fn policy_from(obj: &Bound<'_, PyAny>, mdp: &SparseMdp) -> PyResult<DeterministicPolicy> {
+pub(crate) fn policy_from(
+    obj: &Bound<'_, PyAny>,
+    mdp: &SparseMdp,
+) -> PyResult<DeterministicPolicy> {
     let arr = int_array(obj, "a policy")?;
     let arr = arr.as_array();
     let (ns, na) = (mdp.num_states(), mdp.num_actions());
@@ -281,12 +284,24 @@ impl PyMdp {
                 indices: indices.as_slice()?,
                 data: data.as_slice()?,
             };
-            build_mdp(None, Some((csr, (rows, cols))), rewards.as_array(), gamma, features)
+            build_mdp(
+                None,
+                Some((csr, (rows, cols))),
+                rewards.as_array(),
+                gamma,
+                features,
+            )
         } else {
             let t = float_array(transitions)?;
             let ns = t.as_array().shape().first().copied().unwrap_or(0);
             let features = state_features.map(|f| features_array(f, ns)).transpose()?;
-            build_mdp(Some(t.as_array()), None, rewards.as_array(), gamma, features)
+            build_mdp(
+                Some(t.as_array()),
+                None,
+                rewards.as_array(),
+                gamma,
+                features,
+            )
         };
         mdp.map(PyMdp::wrap).map_err(mdp_error)
     }
@@ -422,9 +437,7 @@ impl PyMdp {
                     .map_err(|e| to_py(e.into()))?
             }
             m => {
-                return Err(value_error(format!(
-                    "unknown method `{m}` (known: pi, vi)"
-                )));
+                return Err(value_error(format!("unknown method `{m}` (known: pi, vi)")));
             }
         };
         let policy: Vec<i64> = solution.policy.iter().map(|&a| a as i64).collect();
@@ -457,10 +470,7 @@ impl PyMdp {
             )));
         }
         let r: Vec<f64> = r.iter().copied().collect();
-        self.mdp
-            .with_rewards(r)
-            .map(PyMdp::wrap)
-            .map_err(mdp_error)
+        self.mdp.with_rewards(r).map(PyMdp::wrap).map_err(mdp_error)
     }
 
     /// The MDP in the `rcal-mdp/1` JSON format (the bytes `save` writes).
@@ -581,7 +591,9 @@ fn sample_arrays<'py>(
             "uniform" | "random" => Pi::Uniform(UniformPolicy { num_actions: na }),
             "expert" => {
                 let e = mdp.expert(py)?;
-                Pi::Table(DeterministicPolicy::new(e.policy.clone(), na).map_err(|e| to_py(e.into()))?)
+                Pi::Table(
+                    DeterministicPolicy::new(e.policy.clone(), na).map_err(|e| to_py(e.into()))?,
+                )
             }
             other => {
                 return Err(value_error(format!(
@@ -596,7 +608,9 @@ fn sample_arrays<'py>(
     let transitions: Vec<Transition> = py.detach(move || {
         let mut rng = rcal::rng::seeded(seed);
         match &pi {
-            Pi::Uniform(p) => sample_trajectories(&*m, p, n_trajectories, length, first_id, &mut rng),
+            Pi::Uniform(p) => {
+                sample_trajectories(&*m, p, n_trajectories, length, first_id, &mut rng)
+            }
             Pi::Table(p) => sample_trajectories(&*m, p, n_trajectories, length, first_id, &mut rng),
         }
     });
@@ -623,10 +637,8 @@ fn criterion(py: Python<'_>, mdp: &PyMdp, policy: &Bound<'_, PyAny>) -> PyResult
     let policy = policy_from(policy, &mdp.mdp)?;
     let expert = mdp.expert(py)?;
     let m = mdp.mdp.clone();
-    py.detach(move || {
-        Evaluator::with_expert(&m, (*expert).clone()).criterion(policy.actions())
-    })
-    .map_err(|e| to_py(e.into()))
+    py.detach(move || Evaluator::with_expert(&m, (*expert).clone()).criterion(policy.actions()))
+        .map_err(|e| to_py(e.into()))
 }
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -60,11 +60,21 @@ impl PyMdp {
     }
 }
 
+/// `(indptr, indices, data)` of a CSR matrix.
+type CsrArrays<'py> = (
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<f64>>,
+);
+
+/// `(values, policy)`.
+type ValuesPolicy<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<i64>>);
+
 /// A float64 array of any shape from an array-like.
 fn float_array<'py>(obj: &Bound<'py, PyAny>) -> PyResult<PyReadonlyArrayDyn<'py, f64>> {
     let np = obj.py().import("numpy")?;
     let arr = np.call_method1("ascontiguousarray", (obj, "float64"))?;
-    Ok(arr.extract::<PyReadonlyArrayDyn<'py, f64>>()?)
+    arr.extract::<PyReadonlyArrayDyn<'py, f64>>()
 }
 
 /// An int64 array of any shape from an array-like of integers (floats and booleans refused).
@@ -83,7 +93,7 @@ pub(crate) fn int_array<'py>(
         )));
     }
     let arr = np.call_method1("ascontiguousarray", (arr, "int64"))?;
-    Ok(arr.extract::<PyReadonlyArrayDyn<'py, i64>>()?)
+    arr.extract::<PyReadonlyArrayDyn<'py, i64>>()
 }
 
 fn shape_text(shape: &[usize]) -> String {
@@ -347,14 +357,7 @@ impl PyMdp {
 
     /// The transitions as the three arrays of a CSR matrix of shape `(S * A, S)`:
     /// `(indptr, indices, data)` (see `to_scipy`, in Python).
-    fn csr_arrays<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (
-        Bound<'py, PyArray1<i64>>,
-        Bound<'py, PyArray1<i64>>,
-        Bound<'py, PyArray1<f64>>,
-    ) {
+    fn csr_arrays<'py>(&self, py: Python<'py>) -> CsrArrays<'py> {
         let m = &self.mdp;
         let mut indptr = Vec::with_capacity(m.num_pairs() + 1);
         let mut indices = Vec::with_capacity(m.num_transitions());
@@ -417,7 +420,7 @@ impl PyMdp {
         py: Python<'py>,
         method: &str,
         tol: Option<f64>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<i64>>)> {
+    ) -> PyResult<ValuesPolicy<'py>> {
         let solution = match method {
             "pi" => {
                 if tol.is_some() {

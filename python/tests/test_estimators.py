@@ -205,3 +205,18 @@ def test_sklearn_tree_is_within_noise_of_rcals_tree(highway):
     assert abs(diff.mean()) <= 3 * se, (np.mean(ours), np.mean(theirs), se)
     # both learn: far better than the uniform random policy (T = 1.16 on the Highway)
     assert np.mean(ours) < 0.4 and np.mean(theirs) < 0.4
+
+
+def test_every_public_function_and_method_has_a_docstring():
+    missing = []
+    for name in rcal.__all__:
+        obj = getattr(rcal, name)
+        if callable(obj):
+            if not (obj.__doc__ or "").strip():
+                missing.append(name)
+            if isinstance(obj, type):
+                for attr, member in vars(obj).items():
+                    if not attr.startswith("_") and callable(member) and not (
+                            getattr(member, "__doc__", "") or "").strip():
+                        missing.append(f"{name}.{attr}")
+    assert missing == []

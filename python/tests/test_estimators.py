@@ -32,6 +32,7 @@ def demos(highway):
     ("tree", rcal.ClassificationTree, {}, []),
     ("scirl", rcal.SCIRL, {"iterations": 10}, ["--iterations", "10"]),
     ("re", rcal.RelativeEntropyIRL, {}, []),
+    ("lspi", rcal.LSPI, {"ridge": 0.5}, ["--ridge", "0.5"]),
 ])
 def test_same_seed_same_t_and_bytes_as_rcal_fit(highway, run_rcal, tmp_path, algorithm,
                                                 estimator, params, cli):

@@ -72,6 +72,11 @@ def test_garnet_is_the_commands_garnet(run_rcal, tmp_path):
     assert g.to_json() == (tmp_path / "g.json").read_text()
     assert g.num_actions == 3
     assert rcal.Garnet(7, actions=3) == g and rcal.Garnet(8, actions=3) != g
+    fixed = rcal.Garnet(3, dims=2, sizes=[4, 5], actions=3, branching=2, gamma=0.9)
+    assert (fixed.num_states, fixed.num_actions, fixed.gamma) == (20, 3, 0.9)
+    assert fixed.num_transitions <= 20 * 3 * 2
+    with pytest.raises(ValueError, match="`actions` = 1"):
+        rcal.Garnet(3, actions=1)
 
 
 def write_mdp_file(path, t, r, gamma):

@@ -190,7 +190,8 @@ class RCAL(_Estimator):
       ``"linear"``, ``"tabular"``, or a scikit-learn-style estimator (``fit(X, y,
       sample_weight=...)``, ``predict(X)``), cloned and fitted each round on ``X = [state
       features, encoded action]`` (a classifier gets targets ``-1, +1`` and must predict them;
-      a regressor, by ``sklearn.base.is_regressor``, gets the subgradient's values);
+      a regressor, by ``sklearn.base.is_regressor``, gets the subgradient's values; an
+      estimator whose ``random_state`` is None gets one drawn from ``fit``'s seed each round);
     - ``gamma`` (None: the MDP's): discount of the empirical rewards;
     - ``margin`` (``"unit"``), ``regularizer`` (``"reward-sparsity"`` or ``"none"``);
     - ``step_scale``, ``step_exponent`` (1, 1): steps ``step_scale / (i + 1) ** step_exponent``;

@@ -261,6 +261,7 @@ fn boost_python(
     encoding: ActionEncoding,
     mdp: &PyMdp,
     demos: Demonstrations,
+    seed: u64,
     rounds: &mut Rounds,
 ) -> PyResult<FittedModel> {
     for key in LEARNER_OPTIONS {
@@ -283,6 +284,7 @@ fn boost_python(
         encoding,
         m.features().view(),
         m.num_actions(),
+        seed,
     )?;
     let error = learner.error.clone();
     let booster = Booster {
@@ -373,6 +375,7 @@ fn fit(
                 encoding,
                 mdp,
                 demos,
+                seed,
                 &mut rounds,
             )?;
             (model, true)

@@ -8,17 +8,22 @@
 //! booster's and the final policy's evaluations are table look-ups rather than Python calls. A
 //! state whose features are not in the table (a model used on another MDP) calls `predict`.
 //!
+//! An estimator with a `random_state` parameter left at `None` gets one drawn from the fit's
+//! seed each round (`rcal::rng::stream(seed, [round])`), so a fit is reproducible.
+//!
 //! A fitted model holds Python objects, so it cannot be saved as JSON: serialising one fails
 //! with a message saying so.
 
 use std::collections::HashMap;
 use std::fmt;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 use ndarray::{Array2, ArrayView2};
 use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use rand::RngCore;
 
 use rcal::learners::{LearnerError, Rows, WeakLearner, WeakModel};
 
@@ -93,6 +98,10 @@ pub struct PyLearner {
     classifier: bool,
     encoding: ActionEncoding,
     table: Arc<StateTable>,
+    /// The fit's seed, and the next round: an estimator whose `random_state` is `None` gets one
+    /// drawn from `rcal::rng::stream(seed, [round])` each round.
+    seed: u64,
+    round: AtomicU64,
     /// The first Python exception raised by the estimator (re-raised after the fit).
     pub error: Arc<Mutex<Option<PyErr>>>,
 }
@@ -114,6 +123,7 @@ impl PyLearner {
         encoding: ActionEncoding,
         features: ArrayView2<'_, f64>,
         num_actions: usize,
+        seed: u64,
     ) -> PyResult<Self> {
         for method in ["fit", "predict"] {
             if !estimator.hasattr(method)? {
@@ -157,6 +167,8 @@ impl PyLearner {
                 rows,
                 inputs,
             }),
+            seed,
+            round: AtomicU64::new(0),
             error: Arc::new(Mutex::new(None)),
         })
     }
@@ -178,6 +190,16 @@ impl PyLearner {
         let y = rows.targets.to_vec().into_pyarray(py);
         let w = rows.weights.to_vec().into_pyarray(py);
         let est = self.clone.bind(py).call1((self.estimator.bind(py),))?;
+        let round = self.round.fetch_add(1, Ordering::SeqCst);
+        if est.hasattr("get_params")? {
+            let params = est.call_method1("get_params", (false,))?;
+            if params.contains("random_state")? && params.get_item("random_state")?.is_none() {
+                let state = rcal::rng::stream(self.seed, &[round]).next_u32();
+                let kwargs = PyDict::new(py);
+                kwargs.set_item("random_state", state)?;
+                est.call_method("set_params", (), Some(&kwargs))?;
+            }
+        }
         let kwargs = PyDict::new(py);
         kwargs.set_item("sample_weight", w)?;
         est.call_method("fit", (x, y), Some(&kwargs))?;

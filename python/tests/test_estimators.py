@@ -165,6 +165,18 @@ def test_a_scikit_learn_classifier_is_the_weak_learner(highway, demos, tmp_path)
     idx.fit(highway, expert)
 
 
+def test_a_random_python_learner_is_seeded_by_fit(highway, demos):
+    expert, _ = demos
+    fit = lambda seed: rcal.RCAL(rounds=8, learner=DecisionTreeClassifier(max_features=2)).fit(
+        highway, expert, seed=seed).scores_
+    np.testing.assert_array_equal(fit(3), fit(3))
+    assert not np.array_equal(fit(3), fit(4))
+    # a random_state set by the user is left alone: the seed then changes nothing
+    fixed = lambda seed: rcal.RCAL(rounds=8, learner=DecisionTreeClassifier(
+        max_features=2, random_state=0)).fit(highway, expert, seed=seed).scores_
+    np.testing.assert_array_equal(fixed(3), fixed(4))
+
+
 def test_python_learner_errors(highway, demos):
     expert, _ = demos
 

@@ -10,7 +10,7 @@ use rcal::Result;
 use rcal::algorithms::{Apprentice, FittedModel, TabularScorer, Task};
 use rcal::data::Demonstrations;
 use rcal::experiments::{
-    Experiment, ExperimentConfig, ExperimentKind, Observer, PlanInfo, Preset, RunOptions,
+    Experiment, ExperimentConfig, ExperimentKind, Observer, PlanInfo, Preset, RunKey, RunOptions,
     RunRecord, Shard, Sweep, summarize,
 };
 use rcal::mdp::{Duplicates, SparseMdp, SparseMdpBuilder};
@@ -449,8 +449,34 @@ fn shards_merge_into_the_unsharded_summary() {
     let mut union = [ra, rb].concat();
     union.sort();
     assert_eq!(union, runs_without_time(&all));
+    // One shard alone: the missing runs are exactly the other shard's, and say so.
+    let partial = temp_dir("partial");
+    let s = summarize(std::slice::from_ref(&a), &partial).unwrap();
+    let mut missing: Vec<String> = s.missing.iter().map(|k| k.to_string()).collect();
+    let mut of_b: Vec<String> = records(&b)
+        .into_iter()
+        .map(|r| {
+            RunKey {
+                garnet: r.garnet,
+                h_e: r.h_e,
+                dataset: r.dataset,
+                algorithm: r.algorithm,
+                sweep: r.sweep,
+            }
+            .to_string()
+        })
+        .collect();
+    missing.sort();
+    of_b.sort();
+    assert_eq!(missing, of_b);
+    assert!(
+        s.missing
+            .iter()
+            .all(|k| k.shard(2).unwrap() == Shard::new(2, 2).unwrap())
+    );
     let s = summarize(&[a.clone(), b.clone()], &merged).unwrap();
     assert_eq!(s.finished_runs, 96);
+    assert!(s.missing.is_empty());
     assert_eq!(
         std::fs::read(all.join("summary.json")).unwrap(),
         std::fs::read(merged.join("summary.json")).unwrap()
@@ -477,7 +503,7 @@ fn shards_merge_into_the_unsharded_summary() {
         e.contains("another configuration") && e.contains("--out"),
         "{e}"
     );
-    for d in [all, a, b, merged, other] {
+    for d in [all, a, b, merged, other, partial] {
         std::fs::remove_dir_all(d).unwrap();
     }
 }

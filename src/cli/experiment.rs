@@ -68,12 +68,15 @@ pub struct ExperimentArgs {
     /// configuration; rerunning the same command resumes it.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Worker threads [all cores].
+    /// Worker threads [SLURM_CPUS_PER_TASK in a Slurm job, else all cores].
     #[arg(long)]
     threads: Option<usize>,
     /// Run only shard I of N (I/N, 1-based); merge the shards' folders with `rcal summarize`.
+    /// `auto`: in a Slurm array job `sbatch --array=1-N`, the task's shard (I from
+    /// SLURM_ARRAY_TASK_ID, N from SLURM_ARRAY_TASK_COUNT); `auto/N` to rerun some shards of N
+    /// (`sbatch --array=3,5`).
     #[arg(long, value_parser = parse_shard)]
-    shard: Option<Shard>,
+    shard: Option<ShardArg>,
     /// Print the plan (series, runs, what each parameter applies to) and stop.
     #[arg(long)]
     dry_run: bool,
@@ -89,6 +92,18 @@ pub struct SummarizeArgs {
     /// when only one is given].
     #[arg(long)]
     out: Option<PathBuf>,
+    /// The number of shards the folders came from: the list of missing runs then says which
+    /// shard (I/N) each belongs to, to rerun just those.
+    #[arg(long)]
+    shards: Option<usize>,
+}
+
+/// `--shard`: a given shard, or the Slurm array task's.
+#[derive(Debug, Clone, Copy)]
+enum ShardArg {
+    Given(Shard),
+    /// `auto` (`None`) or `auto/N`.
+    Slurm(Option<usize>),
 }
 
 fn parse_kind(s: &str) -> Result<ExperimentKind, String> {
@@ -99,9 +114,25 @@ fn parse_preset(s: &str) -> Result<Preset, String> {
     s.parse()
         .map_err(|e: experiments::ExperimentError| e.to_string())
 }
-fn parse_shard(s: &str) -> Result<Shard, String> {
+fn parse_shard(s: &str) -> Result<ShardArg, String> {
+    if s == "auto" {
+        return Ok(ShardArg::Slurm(None));
+    }
+    if let Some(n) = s.strip_prefix("auto/") {
+        return match n.trim().parse::<usize>() {
+            Ok(n) if n >= 1 => Ok(ShardArg::Slurm(Some(n))),
+            _ => Err(format!(
+                "shard `{s}`: expected auto/N with N >= 1 shards (for example auto/8)"
+            )),
+        };
+    }
     s.parse()
-        .map_err(|e: experiments::ExperimentError| e.to_string())
+        .map(ShardArg::Given)
+        .map_err(|e: experiments::ExperimentError| format!("{e} (or `auto` in a Slurm array job)"))
+}
+
+fn slurm_env(name: &str) -> Option<String> {
+    std::env::var(name).ok()
 }
 
 fn invalid(message: String) -> rcal::Error {
@@ -190,10 +221,19 @@ fn configure(args: &ExperimentArgs) -> rcal::Result<(ExperimentConfig, RunOption
         }
         PathBuf::from("results").join(name)
     });
+    let shard = match args.shard {
+        None => Shard::ALL,
+        Some(ShardArg::Given(s)) => s,
+        Some(ShardArg::Slurm(count)) => experiments::shard_from_slurm(&slurm_env, count)?,
+    };
+    let threads = match args.threads {
+        Some(t) => Some(t),
+        None => experiments::cpus_from_slurm(&slurm_env)?,
+    };
     let options = RunOptions {
         out,
-        threads: args.threads,
-        shard: args.shard.unwrap_or_default(),
+        threads,
+        shard,
     };
     Ok((config, options))
 }
@@ -226,8 +266,13 @@ pub fn run(args: ExperimentArgs) -> rcal::Result<()> {
                 }
             );
         }
+        let shard = if options.shard.count > 1 {
+            format!(" (this is shard {})", options.shard)
+        } else {
+            String::new()
+        };
         println!(
-            "{} runs; output folder {}",
+            "{} runs{shard}; output folder {}",
             plan.total_runs(),
             options.out.display()
         );
@@ -250,6 +295,9 @@ pub fn summarize(args: SummarizeArgs) -> rcal::Result<()> {
             ));
         }
     };
+    if args.shards == Some(0) {
+        return Err(invalid("--shards must be at least 1".into()));
+    }
     let summary = experiments::summarize(&args.dirs, &out)?;
     print!("{}", summary.table());
     eprintln!(
@@ -258,7 +306,52 @@ pub fn summarize(args: SummarizeArgs) -> rcal::Result<()> {
         args.dirs.len(),
         out.display()
     );
+    report_missing(&summary, args.shards);
     Ok(())
+}
+
+const SHOWN_MISSING: usize = 10;
+
+/// List the runs no folder holds, and (given the number of shards) the shards to rerun.
+fn report_missing(summary: &Summary, shards: Option<usize>) {
+    let missing = &summary.missing;
+    if missing.is_empty() {
+        return;
+    }
+    eprintln!(
+        "warning: {} of {} runs are missing (in none of the folders):",
+        missing.len(),
+        summary.expected_runs
+    );
+    for key in missing.iter().take(SHOWN_MISSING) {
+        match shards.map(|n| key.shard(n)) {
+            Some(Ok(s)) => eprintln!("  {key} (shard {s})"),
+            _ => eprintln!("  {key}"),
+        }
+    }
+    if missing.len() > SHOWN_MISSING {
+        eprintln!("  ... and {} more", missing.len() - SHOWN_MISSING);
+    }
+    match shards {
+        Some(n) => {
+            let mut ids: Vec<usize> = missing
+                .iter()
+                .filter_map(|k| k.shard(n).ok())
+                .map(|s| s.index)
+                .collect();
+            ids.sort_unstable();
+            ids.dedup();
+            let list: Vec<String> = ids.iter().map(usize::to_string).collect();
+            eprintln!(
+                "missing shards of {n}: {} (rerun them, e.g. sbatch --array={} with --shard auto/{n}, then summarize again)",
+                list.join(" "),
+                list.join(",")
+            );
+        }
+        None => eprintln!(
+            "rerun the shards that did not finish (give --shards N to see which), then summarize again"
+        ),
+    }
 }
 
 /// The CLI's observer: a start message, a progress bar with an ETA on a terminal, failures,

@@ -67,7 +67,10 @@
 //!   and the plots `mean_t`, `std_vs_mean` (and `sweep` when there are sweeps), each as `.svg` and
 //!   `.png` ([`plot`]).
 //!
-//! [`summarize`] merges the folders of several shards ([`Shard`]) into one summary.
+//! [`summarize`] merges the folders of several shards ([`Shard`]) into one summary, and lists
+//! the runs no folder holds ([`Summary::missing`]). On a Slurm cluster the shards are the tasks of
+//! a job array: [`shard_from_slurm`] reads a task's shard from its environment (`--shard auto`),
+//! [`cpus_from_slurm`] its CPUs.
 //!
 //! ## Sharing and memory
 //! Runs are grouped by MDP: each MDP is built (a Garnet generated) and solved for its expert once
@@ -84,6 +87,7 @@ mod plan;
 pub mod plot;
 mod records;
 mod runner;
+mod slurm;
 mod summary;
 
 pub use config::{
@@ -94,6 +98,7 @@ pub use environment::{Environment, StandardEnvironment, dataset};
 pub use plan::{Applicability, Builder, Plan, RunKey, Series};
 pub use records::RunRecord;
 pub use runner::{Experiment, Observer, PlanInfo, RunOptions, run};
+pub use slurm::{cpus_from_slurm, shard_from_slurm};
 pub use summary::{Manifest, Summary, SummaryRow, summarize};
 
 /// An invalid experiment, or output files that cannot be used.

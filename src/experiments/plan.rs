@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
 use super::ExperimentError;
-use super::config::{ExperimentConfig, fnv1a};
+use super::config::{ExperimentConfig, Shard, fnv1a};
 use crate::algorithms::Apprentice;
 use crate::error::{Error, Result};
 
@@ -69,6 +69,44 @@ pub struct RunKey {
     pub algorithm: String,
     /// The swept values.
     pub sweep: Map<String, Value>,
+}
+
+impl RunKey {
+    /// The identity of the run: what makes it unique in a configuration.
+    pub(crate) fn identity(&self) -> String {
+        identity(
+            self.garnet,
+            self.h_e,
+            self.dataset,
+            &self.algorithm,
+            &self.sweep,
+        )
+    }
+
+    /// The shard of `count` that does this run (`--shard I/count`), as the runner assigns runs:
+    /// by a hash of the run's identity.
+    pub fn shard(&self, count: usize) -> std::result::Result<Shard, ExperimentError> {
+        if count == 0 {
+            return Shard::new(1, 0);
+        }
+        let hash = fnv1a(self.identity().as_bytes());
+        Shard::new((hash % count as u64) as usize + 1, count)
+    }
+}
+
+impl std::fmt::Display for RunKey {
+    /// `rcal lambda=0.1, garnet 2, H_E 50, dataset 3`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let series = Series {
+            algorithm: self.algorithm.clone(),
+            sweep: self.sweep.clone(),
+        };
+        write!(f, "{}", series.label())?;
+        if let Some(g) = self.garnet {
+            write!(f, ", garnet {g}")?;
+        }
+        write!(f, ", H_E {}, dataset {}", self.h_e, self.dataset)
+    }
 }
 
 /// A run in the plan, by indices.

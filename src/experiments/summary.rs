@@ -1,6 +1,6 @@
 //! From runs to results: `config.json`, `summary.json`, the table, and the merging of shards.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -8,7 +8,7 @@ use serde_json::{Map, Value};
 
 use super::ExperimentError;
 use super::config::ExperimentConfig;
-use super::plan::{Applicability, Series};
+use super::plan::{Applicability, RunKey, Series, identity};
 use super::records::{self, RunRecord};
 use crate::error::{Error, Result};
 
@@ -137,6 +137,10 @@ pub struct Summary {
     pub failed_runs: usize,
     /// One row per series and `H_E`, in table order (rows without runs are left out).
     pub results: Vec<SummaryRow>,
+    /// The runs of the configuration found in no folder (neither succeeded nor failed), in the
+    /// plan's order (MDP, `H_E`, dataset, series). Not part of `summary.json`.
+    #[serde(skip)]
+    pub missing: Vec<RunKey>,
 }
 
 impl Summary {
@@ -190,6 +194,8 @@ impl Summary {
                 }
             }
         }
+        let found: HashSet<&str> = sorted.iter().map(|(id, _)| id.as_str()).collect();
+        let missing = missing_runs(manifest, &found);
         let mut results = Vec::new();
         for (s, series) in manifest.series.iter().enumerate() {
             for (h, &h_e) in horizons.iter().enumerate() {
@@ -218,6 +224,7 @@ impl Summary {
             finished_runs: sorted.len(),
             failed_runs: results.iter().map(|r| r.failed).sum(),
             results,
+            missing,
         })
     }
 
@@ -290,6 +297,36 @@ impl Summary {
         }
         out
     }
+}
+
+/// The runs of `manifest`'s configuration whose identity is not in `found`, in the plan's order.
+fn missing_runs(manifest: &Manifest, found: &HashSet<&str>) -> Vec<RunKey> {
+    let config = &manifest.config;
+    let garnets: Vec<Option<usize>> = if config.experiment.is_garnet() {
+        (0..config.num_mdps()).map(Some).collect()
+    } else {
+        vec![None]
+    };
+    let mut missing = Vec::new();
+    for &garnet in &garnets {
+        for &h_e in &config.horizons {
+            for dataset in 0..config.datasets {
+                for s in &manifest.series {
+                    let id = identity(garnet, h_e, dataset, &s.algorithm, &s.sweep);
+                    if !found.contains(id.as_str()) {
+                        missing.push(RunKey {
+                            garnet,
+                            h_e,
+                            dataset,
+                            algorithm: s.algorithm.clone(),
+                            sweep: s.sweep.clone(),
+                        });
+                    }
+                }
+            }
+        }
+    }
+    missing
 }
 
 fn same_result(a: &RunRecord, b: &RunRecord) -> bool {

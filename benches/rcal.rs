@@ -1,10 +1,15 @@
 //! One RCAL fit on the Highway: 5 x 50 expert transitions plus 1,000 random ones (100 random
 //! trajectories of length 10), 30 rounds of the default classification tree, and the greedy
-//! policy over all 729 states. Also `D_P = D_E` alone, and boosted classification.
+//! policy over all 729 states. Also `D_P = D_E` alone, boosted classification, and a dataset
+//! with 2,500 random transitions, whose merged training sets are about as large as the 1,000
+//! random transitions' unmerged ones (one row per point mass, about 2 x 1,250 rows): the speed
+//! of the same fit when every point mass is a row. The mean training rows per round of each
+//! dataset are printed first.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 
 use rcal::algorithms::{Apprentice, LearnerKind, Rcal, RcalParams, Task};
+use rcal::boosting::History;
 use rcal::data::{Demonstrations, sample_trajectories};
 use rcal::env::Highway;
 use rcal::policy::{DeterministicPolicy, UniformPolicy};
@@ -24,19 +29,37 @@ fn bench(c: &mut Criterion) {
         5,
         &mut rng,
     );
+    let many = sample_trajectories(
+        &mdp,
+        &UniformPolicy { num_actions: 5 },
+        250,
+        10,
+        5,
+        &mut rng,
+    );
     let with_random = Demonstrations::new(de.clone(), dr).unwrap();
+    let with_many_random = Demonstrations::new(de.clone(), many).unwrap();
     let expert_only = Demonstrations::new(de, vec![]).unwrap();
     let rcal = Rcal::new(RcalParams {
         learner: LearnerKind::Tree,
         ..RcalParams::default()
     });
     let boosted = Rcal::boosted(rcal.params().clone());
+    for (name, demos) in [("1,000", &with_random), ("2,500", &with_many_random)] {
+        let mut history = History::default();
+        rcal.fit_observed(&task, demos, &mut history).unwrap();
+        let mean = history.rows.iter().sum::<usize>() as f64 / history.rows.len() as f64;
+        eprintln!(
+            "rcal, 250 expert + {name} random transitions: {mean:.0} training rows per round"
+        );
+    }
 
     let mut group = c.benchmark_group("highway");
     for (name, algo, demos) in [
         ("rcal_250_expert_1000_random", &rcal, &with_random),
         ("rcal_250_expert", &rcal, &expert_only),
         ("boosted_250_expert_1000_random", &boosted, &with_random),
+        ("rcal_250_expert_2500_random", &rcal, &with_many_random),
     ] {
         group.bench_function(name, |b| {
             b.iter(|| {

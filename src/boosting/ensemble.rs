@@ -86,25 +86,13 @@ impl Scorer for Ensemble {
     /// Model by model over every state (each model stays in cache), adding the terms of each
     /// score in the same order as [`Ensemble::scores_into`], so the results are identical.
     fn scores_all(&self, features: ArrayView2<'_, f64>, out: &mut [f64]) {
-        let na = self.num_actions;
         out.fill(0.0);
-        let mut buf = vec![0.0; na];
-        let mut row = Vec::new();
+        // One batch walk per term over every state (the trees' fast path).
+        let mut buf = vec![0.0; out.len()];
         for (step, model) in &self.terms {
-            for (s, chunk) in out.chunks_mut(na).enumerate() {
-                let x = features.row(s);
-                let x = match x.to_slice() {
-                    Some(x) => x,
-                    None => {
-                        row.clear();
-                        row.extend(x.iter().copied());
-                        &row[..]
-                    }
-                };
-                model.predict_actions(x, &mut buf);
-                for (o, k) in chunk.iter_mut().zip(&buf) {
-                    *o -= step * k;
-                }
+            model.predict_rows(features, &mut buf);
+            for (o, k) in out.iter_mut().zip(&buf) {
+                *o -= step * k;
             }
         }
     }

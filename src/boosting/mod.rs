@@ -368,7 +368,7 @@ where
         let mut terms: Vec<(f64, Box<dyn WeakModel>)> = Vec::with_capacity(self.params.rounds);
         let (mut features, mut actions, mut targets, mut weights) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        let mut buf = vec![0.0; na];
+        let mut k_all = vec![0.0; np * na];
         for round in 0..self.params.rounds {
             let step = self.steps.step(round);
             if !(step.is_finite() && step > 0.0) {
@@ -405,19 +405,18 @@ where
                 .learner
                 .fit(&rows)
                 .map_err(|source| BoostError::Learner { round, source })?;
-            for p in 0..np {
-                model.predict_actions(points.features(p), &mut buf);
-                for (a, (qa, &k)) in q[p * na..(p + 1) * na].iter_mut().zip(&buf).enumerate() {
-                    if !k.is_finite() {
-                        return Err(BoostError::Model {
-                            round,
-                            state: points.state(p),
-                            action: a,
-                            value: k,
-                        });
-                    }
-                    *qa -= step * k;
+            // Every point at once: the trees walk their rows down together.
+            model.predict_rows(points.feature_rows(), &mut k_all);
+            for (c, (qa, &k)) in q.iter_mut().zip(&k_all).enumerate() {
+                if !k.is_finite() {
+                    return Err(BoostError::Model {
+                        round,
+                        state: points.state(c / na),
+                        action: c % na,
+                        value: k,
+                    });
                 }
+                *qa -= step * k;
             }
             terms.push((step, Box::new(model)));
             grad.clear();

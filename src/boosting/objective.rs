@@ -6,7 +6,7 @@
 //! [`Objective::evaluate`] returns `J`, `W`, `J_W` and, on request, the subgradient of `J_W` as
 //! merged point masses ([`Subgradient`]).
 
-use ndarray::Array2;
+use ndarray::{Array2, ArrayView2};
 
 use super::{BoostError, Margin, Regularizer};
 use crate::algorithms::Task;
@@ -84,6 +84,11 @@ impl DataPoints {
     pub fn features(&self, p: usize) -> &[f64] {
         let dim = self.features.ncols();
         &self.features.as_slice().expect("standard layout")[p * dim..(p + 1) * dim]
+    }
+
+    /// The features of every point, one row per point.
+    pub fn feature_rows(&self) -> ArrayView2<'_, f64> {
+        self.features.view()
     }
 
     /// The length of a point's features.

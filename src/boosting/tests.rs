@@ -326,6 +326,51 @@ fn the_cache_equals_the_ensemble_bit_for_bit_and_the_model_round_trips() {
 }
 
 #[test]
+fn tree_ensembles_score_in_batches_exactly_as_state_by_state() {
+    // The booster's cache and `scores_all` walk all rows through each tree at once; both must
+    // equal the one-state-at-a-time sums of `scores_into` bit for bit.
+    use crate::algorithms::Scorer;
+    use crate::learners::ClassificationTree;
+    let (ns, na) = (40, 4);
+    let mdp = random_mdp(ns, na, 0.9, 11);
+    let task = Task::new(&mdp);
+    let mut rng = seeded(12);
+    let transitions: Vec<_> = (0..150)
+        .map(|k| {
+            let s = rng.random_range(0..ns);
+            let a = rng.random_range(0..na);
+            t(
+                0,
+                k,
+                s,
+                a,
+                crate::mdp::Mdp::sample_next(&mdp, s, a, &mut rng),
+            )
+        })
+        .collect();
+    let (de, rest) = transitions.split_at(50);
+    let demos = Demonstrations::new(de.to_vec(), rest.to_vec()).unwrap();
+    let mut seen = LastScores::default();
+    let ens = Booster::new(ClassificationTree::default())
+        .rounds(12)
+        .fit_observed(&task, &demos, &mut seen)
+        .unwrap();
+    let features = task.features();
+    let mut all = vec![0.0; ns * na];
+    ens.scores_all(features.view(), &mut all);
+    let mut out = vec![0.0; na];
+    for s in 0..ns {
+        ens.scores_into(features.row(s).as_slice().unwrap(), &mut out);
+        assert_eq!(out, all[s * na..(s + 1) * na], "state {s}");
+    }
+    assert!(!seen.0.is_empty());
+    for (s, row) in &seen.0 {
+        ens.scores_into(features.row(*s).as_slice().unwrap(), &mut out);
+        assert_eq!(&out, row, "state {s}");
+    }
+}
+
+#[test]
 fn zero_lambda_is_boosted_classification() {
     let (mdp, demos) = small_problem();
     let task = Task::new(&mdp);

@@ -2,11 +2,12 @@
 //!
 //! `cargo run --release --example quickstart`
 
-use rcal::algorithms::{Task, build};
+use rcal::algorithms::Task;
 use rcal::data::{Demonstrations, sample_trajectories};
 use rcal::env::Highway;
 use rcal::evaluation::Evaluator;
 use rcal::policy::DeterministicPolicy;
+use rcal::registry::build;
 use serde_json::{Map, json};
 
 fn main() -> rcal::Result<()> {

@@ -4,6 +4,7 @@
 //! the field, the parameter and its value); [`Error`] gathers them so that a caller who does not
 //! care which area failed can use `?` throughout.
 
+use crate::base::IoError;
 use crate::baselines::BaselineError;
 use crate::boosting::BoostError;
 use crate::data::DataError;
@@ -20,14 +21,9 @@ pub enum Error {
     /// An invalid MDP (in memory or in a file).
     #[error(transparent)]
     Mdp(#[from] MdpError),
-    /// An MDP file whose content is rejected.
-    #[error("{path}: {source}")]
-    MdpFile {
-        /// The file.
-        path: String,
-        /// What is wrong with it.
-        source: MdpError,
-    },
+    /// A built-in environment could not be made.
+    #[error(transparent)]
+    Env(#[from] crate::env::EnvError),
     /// A solver failed.
     #[error(transparent)]
     Solve(#[from] SolveError),
@@ -60,6 +56,9 @@ pub enum Error {
         /// The underlying error.
         source: std::io::Error,
     },
+    /// A file could not be read or written (the low layers' form of [`Error::Io`]).
+    #[error(transparent)]
+    File(#[from] IoError),
     /// A JSON document (a saved model, a configuration) could not be parsed or written.
     #[error("{context}: {source}")]
     Json {

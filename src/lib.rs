@@ -30,6 +30,7 @@
 //!   Wiley, 1994.
 
 pub mod algorithms;
+pub mod base;
 pub mod baselines;
 pub mod boosting;
 pub mod data;
@@ -39,8 +40,10 @@ pub mod evaluation;
 pub mod experiments;
 pub mod learners;
 pub mod mdp;
+pub mod model;
 pub mod params;
 pub mod policy;
+pub mod registry;
 pub mod rng;
 pub mod solve;
 

@@ -3,7 +3,7 @@
 use rand::{Rng, RngCore};
 use serde::{Deserialize, Serialize};
 
-use crate::solve::argmax_lowest;
+use crate::base::argmax_lowest;
 
 /// A (possibly stochastic) stationary policy over a finite MDP.
 pub trait Policy {

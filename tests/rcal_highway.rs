@@ -6,11 +6,12 @@
 //! classification's 0.18 (std 0.22); the spread across datasets is large (one dataset sees only
 //! 20 to 40 distinct states), so the test averages 30 of them.
 
-use rcal::algorithms::{Task, build};
+use rcal::algorithms::Task;
 use rcal::data::{Demonstrations, sample_trajectories};
 use rcal::env::Highway;
 use rcal::evaluation::Evaluator;
 use rcal::policy::DeterministicPolicy;
+use rcal::registry::build;
 
 #[test]
 fn rcal_imitates_the_highway_expert() {

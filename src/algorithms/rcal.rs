@@ -2,7 +2,7 @@
 //!
 //! [`Rcal`] wraps the generic [`Booster`] for configuration-driven use: every part is chosen by
 //! name in [`RcalParams`] (the weak learner, the margin, the regulariser, the step schedule), so
-//! that [`build`](super::build), the command line and the experiments can set and sweep any
+//! that [`build`](crate::registry::build), the command line and the experiments can set and sweep any
 //! parameter by its name. Boosted classification (Ratliff et al. 2007) is the same code with
 //! `lambda = 0` ([`Rcal::boosted`]).
 //!
@@ -15,7 +15,6 @@
 use rand::RngCore;
 use serde::{Deserialize, Serialize};
 
-use super::{Apprentice, FittedModel, Task, parse_params};
 use crate::boosting::{BoostParams, Booster, MarginKind, Observer, PowerDecay, RegularizerKind};
 use crate::data::Demonstrations;
 use crate::error::{Error, Result};
@@ -23,6 +22,8 @@ use crate::learners::{
     ClassificationTree, Criterion, LinearLeastSquares, RegressionTree, Stump, TabularLearner,
     WeakLearner,
 };
+use crate::mdp::Task;
+use crate::model::{Apprentice, FittedModel, parse_params};
 use crate::params::{ParamError, ParamGuard};
 
 /// The weak learner of a configuration-driven booster, by name.
@@ -418,9 +419,9 @@ impl Apprentice for Rcal {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::algorithms::build;
     use crate::data::Transition;
     use crate::mdp::{Duplicates, SparseMdp, SparseMdpBuilder};
+    use crate::registry::build;
     use serde_json::json;
 
     fn obj(v: serde_json::Value) -> serde_json::Map<String, serde_json::Value> {

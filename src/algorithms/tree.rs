@@ -14,10 +14,11 @@ use ndarray::Array2;
 use rand::RngCore;
 use serde::{Deserialize, Serialize};
 
-use super::{Apprentice, FittedModel, Task, parse_params};
 use crate::data::Demonstrations;
 use crate::error::Result;
 use crate::learners::{Criterion, MultiClassTree};
+use crate::mdp::Task;
+use crate::model::{Apprentice, FittedModel, parse_params};
 use crate::params::{ParamError, ParamGuard};
 
 /// The parameters of [`TreeClassifier`] (those of [`MultiClassTree`]).
@@ -135,9 +136,9 @@ impl Apprentice for TreeClassifier {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::algorithms::build;
     use crate::data::Transition;
     use crate::mdp::{Duplicates, SparseMdpBuilder};
+    use crate::registry::build;
     use serde_json::json;
 
     #[test]

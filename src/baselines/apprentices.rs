@@ -11,9 +11,10 @@ use super::lspi::Lspi;
 use super::relent::RelativeEntropy;
 use super::scirl::Scirl;
 use super::{DEFAULT_CUTOFF, FeatureKind, FeatureSpec};
-use crate::algorithms::{Apprentice, FittedModel, Task};
 use crate::data::Demonstrations;
 use crate::error::Result;
+use crate::mdp::Task;
+use crate::model::{Apprentice, FittedModel};
 use crate::params::{ParamError, ParamGuard};
 
 fn default_nu() -> f64 {
@@ -38,7 +39,7 @@ fn lspi(ridge: f64, tolerance: f64, iterations: usize) -> Lspi {
 
 /// `scirl`: SCIRL, then LSPI on `D_P` with the learned reward `R(s) = theta . psi(s)`.
 ///
-/// Every field is a parameter of [`build`](crate::algorithms::build), by the same name.
+/// Every field is a parameter of [`build`](crate::registry::build), by the same name.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ScirlParams {
@@ -104,7 +105,7 @@ impl ParamGuard for ScirlParams {
 /// `re`: relative-entropy IRL, then LSPI on `D_P` with the learned reward
 /// `R(s, a) = theta . phi(s, a)`.
 ///
-/// Every field is a parameter of [`build`](crate::algorithms::build), by the same name.
+/// Every field is a parameter of [`build`](crate::registry::build), by the same name.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RelativeEntropyParams {
@@ -177,7 +178,7 @@ impl ParamGuard for RelativeEntropyParams {
 /// `lspi`: LSPI on `D_P` labelled with the **true** reward ([`Task::true_rewards`]), a reference:
 /// the best the LSPI step of the IRL baselines can do with the same data and features.
 ///
-/// Every field is a parameter of [`build`](crate::algorithms::build), by the same name.
+/// Every field is a parameter of [`build`](crate::registry::build), by the same name.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LspiParams {

@@ -11,7 +11,7 @@
 //! | [`GaussianPairs`] | `phi_j(s, a) = exp(-||x(s) - x_j||^2) [a == a_j]` over an ALD dictionary | centres kept |
 //! | [`GaussianStates`] | `psi_j(s) = exp(-||x(s) - x_j||^2)` over an ALD dictionary of states | centres kept |
 //!
-//! `x(s)` are the state features of the task ([`Task::features`](crate::algorithms::Task)).
+//! `x(s)` are the state features of the task ([`Task::features`](crate::mdp::Task)).
 //! Gaussian values below a cutoff (default [`DEFAULT_CUTOFF`] `= 1e-12`) are dropped: the map
 //! only returns the centres within squared distance `-ln(cutoff)` (27.6) of the state, so on a
 //! grid a feature vector has a few non-zeros and the LSTDQ matrices stay sparse where the grid

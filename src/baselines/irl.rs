@@ -14,9 +14,10 @@ use serde_json::Value;
 use super::features::{Features, StateFeatures, sparse_dot};
 use super::lspi::{Lspi, Sample};
 use super::{FeatureSpec, LinearScorer};
-use crate::algorithms::{Apprentice, FittedModel, Task};
 use crate::data::{Demonstrations, Transition};
 use crate::error::Result;
+use crate::mdp::Task;
+use crate::model::{Apprentice, FittedModel};
 use crate::params::ParamGuard;
 
 /// A reward function `R(s, a)`.

@@ -51,10 +51,10 @@ use std::collections::BTreeMap;
 
 use super::BaselineError;
 use super::features::{Features, sparse_dot};
+use crate::base::argmax_lowest;
 use crate::data::{DataError, check_transition};
 use crate::error::Result;
 use crate::params::{self, ParamError, ParamGuard};
-use crate::solve::argmax_lowest;
 
 /// Density of `A` above which the dense LU is used.
 pub const DENSE_FRACTION: f64 = 0.05;

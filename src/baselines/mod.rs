@@ -3,8 +3,8 @@
 //! The IRL baselines learn a reward from the demonstrations ([`Irl`]), label the dynamics
 //! transitions `D_P` with it, and turn it into a policy with LSPI ([`Lspi`]) on linear features
 //! ([`Features`]); [`IrlApprentice`] composes any [`Irl`] with LSPI into an
-//! [`Apprentice`](crate::algorithms::Apprentice). Three algorithms are registered in
-//! [`build`](crate::algorithms::build), each with a flat parameter struct:
+//! [`Apprentice`](crate::model::Apprentice). Three algorithms are registered in
+//! [`build`](crate::registry::build), each with a flat parameter struct:
 //!
 //! | name | struct | what |
 //! |---|---|---|
@@ -58,9 +58,10 @@ pub use lspi::{LinearSolver, Lspi, LspiSolution, Sample};
 pub use relent::{RelativeEntropy, RelativeEntropyProblem};
 pub use scirl::{Scirl, ScirlProblem};
 
-use crate::algorithms::{Scorer, Task};
 use crate::data::Demonstrations;
 use crate::error::Result;
+use crate::mdp::Task;
+use crate::model::Scorer;
 use crate::params::{ParamError, ParamGuard};
 
 /// An error of a baseline: bad features, a failed LSTDQ solve, unusable data.

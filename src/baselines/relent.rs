@@ -32,9 +32,10 @@ use serde_json::Value;
 use super::FeatureSpec;
 use super::features::{Features, sparse_dot};
 use super::irl::{Irl, PairReward, Reward, merge_sparse, trajectories};
-use crate::algorithms::Task;
+use crate::base::sign;
 use crate::data::{DataError, Demonstrations, Transition};
 use crate::error::Result;
+use crate::mdp::Task;
 use crate::params::{self, ParamError, ParamGuard};
 
 /// Relative-entropy IRL's reward learner.
@@ -219,16 +220,6 @@ impl RelativeEntropyProblem {
             }
         }
         theta
-    }
-}
-
-fn sign(x: f64) -> f64 {
-    if x > 0.0 {
-        1.0
-    } else if x < 0.0 {
-        -1.0
-    } else {
-        0.0
     }
 }
 

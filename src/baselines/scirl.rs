@@ -36,11 +36,11 @@ use serde_json::Value;
 use super::FeatureSpec;
 use super::features::{StateFeatures, sparse_dot};
 use super::irl::{Irl, Reward, StateReward, trajectories};
-use crate::algorithms::Task;
+use crate::base::argmax_lowest;
 use crate::data::{DataError, Demonstrations, Transition};
 use crate::error::Result;
+use crate::mdp::Task;
 use crate::params::{self, ParamError, ParamGuard};
-use crate::solve::argmax_lowest;
 
 /// SCIRL's reward learner.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

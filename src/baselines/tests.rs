@@ -5,10 +5,12 @@ use ndarray::Array2;
 use rand::Rng;
 
 use super::*;
-use crate::algorithms::{Apprentice, FittedModel, Task, build};
 use crate::data::{Demonstrations, Transition, sample_trajectories};
+use crate::mdp::Task;
 use crate::mdp::{Duplicates, SparseMdp, SparseMdpBuilder};
+use crate::model::{Apprentice, FittedModel};
 use crate::policy::UniformPolicy;
+use crate::registry::build;
 use crate::rng::seeded;
 use crate::solve::{self, EvaluationOptions, PolicyIterationOptions};
 

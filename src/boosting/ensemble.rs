@@ -3,8 +3,8 @@
 use ndarray::ArrayView2;
 use serde::{Deserialize, Serialize};
 
-use crate::algorithms::Scorer;
 use crate::learners::WeakModel;
+use crate::model::Scorer;
 
 /// `q_T(x, a) = -sum_i xi_i k_i(x, a)`: the boosted score function, the paper's
 /// `q_T = q_0 - sum_i xi_i k*_i` with `q_0 = 0`.

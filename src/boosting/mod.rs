@@ -75,9 +75,9 @@ pub use steps::{Constant, Harmonic, PowerDecay, StepSize};
 use ndarray::ArrayView2;
 use serde::{Deserialize, Serialize};
 
-use crate::algorithms::Task;
 use crate::data::{DataError, Demonstrations};
 use crate::learners::{LearnerError, Rows, WeakLearner, WeakModel};
+use crate::mdp::Task;
 use crate::params::{ParamError, ParamGuard};
 
 /// A boosting run failed.

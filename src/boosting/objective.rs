@@ -9,9 +9,9 @@
 use ndarray::Array2;
 
 use super::{BoostError, Margin, Regularizer};
-use crate::algorithms::Task;
+use crate::base::argmax_lowest;
 use crate::data::{DataError, Demonstrations, Transition};
-use crate::solve::argmax_lowest;
+use crate::mdp::Task;
 
 const NO_POINT: u32 = u32::MAX;
 

@@ -20,6 +20,7 @@ use std::fmt::Debug;
 use serde::{Deserialize, Serialize};
 
 use super::objective::{PointMasses, RegularizerContext};
+pub use crate::base::sign;
 
 /// A regulariser `W(q) >= 0` of the score function on the `D_P` transitions.
 pub trait Regularizer: Send + Sync + Debug {
@@ -29,18 +30,6 @@ pub trait Regularizer: Send + Sync + Debug {
     /// Add a subgradient of `W` at `q` into `masses`, as point masses on `(state, action)` pairs
     /// of the data. The booster scales them by `lambda`.
     fn subgradient(&self, ctx: &RegularizerContext<'_>, masses: &mut PointMasses<'_>);
-}
-
-/// `sgn(x)`, with `sgn(0) = 0`.
-#[inline]
-pub fn sign(x: f64) -> f64 {
-    if x > 0.0 {
-        1.0
-    } else if x < 0.0 {
-        -1.0
-    } else {
-        0.0
-    }
 }
 
 /// The paper's reward sparsity: `W(q) = 1/N_P sum_j |R_hat_j|`.

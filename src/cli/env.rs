@@ -108,7 +108,7 @@ impl GarnetArgs {
     }
 
     fn build(&self) -> rcal::Result<Garnet> {
-        Garnet::new(&self.params(), self.seed)
+        Ok(Garnet::new(&self.params(), self.seed)?)
     }
 }
 
@@ -120,7 +120,7 @@ pub fn run(command: EnvCommand) -> rcal::Result<()> {
                 ExportEnv::Highway { args, output } => (Highway::new(args.gamma)?.sparse(), output),
                 ExportEnv::Garnet { args, output } => (args.build()?.into_sparse(), output),
             };
-            rcal::mdp::format::save(&mdp, &output)
+            Ok(rcal::mdp::format::save(&mdp, &output)?)
         }
         EnvCommand::Info { env } => {
             let line = match env {

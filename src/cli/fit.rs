@@ -5,9 +5,10 @@ use std::path::PathBuf;
 use clap::Args;
 use serde_json::{Map, Value};
 
-use rcal::algorithms::{FittedModel, Task, build};
+use rcal::algorithms::{FittedModel, Task};
 use rcal::data::{Demonstrations, read_demos};
 use rcal::evaluation::Evaluator;
+use rcal::registry::build;
 
 use super::select::EnvArgs;
 

@@ -16,7 +16,7 @@ use std::path::Path;
 use serde::Deserialize;
 
 use super::{DataError, Transition, check_transition};
-use crate::error::{Error, Result};
+use crate::base::IoError;
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -77,14 +77,12 @@ pub fn read_demos(
     path: impl AsRef<Path>,
     num_states: usize,
     num_actions: usize,
-) -> Result<Vec<Transition>> {
+) -> Result<Vec<Transition>, DataError> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    parse_demos(&text, num_states, num_actions).map_err(|e| {
-        Error::Data(DataError::InFile {
-            path: path.display().to_string(),
-            source: Box::new(e),
-        })
+    let text = std::fs::read_to_string(path).map_err(|e| IoError::new(path, &e))?;
+    parse_demos(&text, num_states, num_actions).map_err(|e| DataError::InFile {
+        path: path.display().to_string(),
+        source: Box::new(e),
     })
 }
 
@@ -102,8 +100,8 @@ pub fn to_jsonl(transitions: &[Transition]) -> String {
 }
 
 /// Write the transitions to `path` as JSON Lines.
-pub fn write_demos(path: impl AsRef<Path>, transitions: &[Transition]) -> Result<()> {
-    std::fs::write(path.as_ref(), to_jsonl(transitions)).map_err(|e| Error::io(path, e))
+pub fn write_demos(path: impl AsRef<Path>, transitions: &[Transition]) -> Result<(), DataError> {
+    std::fs::write(path.as_ref(), to_jsonl(transitions)).map_err(|e| IoError::new(path, &e).into())
 }
 
 #[cfg(test)]

@@ -34,6 +34,9 @@ pub struct Transition {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum DataError {
+    /// A demonstration file that cannot be read or written.
+    #[error(transparent)]
+    Io(#[from] crate::base::IoError),
     /// A dataset that must not be empty is.
     #[error("{0} is empty")]
     Empty(String),

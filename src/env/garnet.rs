@@ -65,7 +65,6 @@ use ndarray::Array2;
 use rand::{Rng, RngCore};
 use serde::{Deserialize, Serialize};
 
-use crate::error::Result;
 use crate::mdp::{Duplicates, Mdp, MdpError, SparseMdp, SparseMdpBuilder};
 use crate::params::{self, ParamError, ParamGuard};
 use crate::rng::{self, PortableNormal};
@@ -423,7 +422,7 @@ impl Garnet {
     /// Draw the Garnet of `params` and `seed` (see the [module docs](self) for the draw order).
     ///
     /// Errors when a parameter is out of range (the error names it and its allowed range).
-    pub fn new(params: &GarnetParams, seed: u64) -> Result<Garnet> {
+    pub fn new(params: &GarnetParams, seed: u64) -> Result<Garnet, super::EnvError> {
         let shape = params.resolve(seed)?;
         let grid = Grid::new(&shape.sizes);
         let (ns, na, nb, d) = (
@@ -956,7 +955,7 @@ mod tests {
         );
         assert!(matches!(
             Garnet::new(&GarnetParams::default().dims(7), 0),
-            Err(crate::Error::Param(_))
+            Err(super::super::EnvError::Param(_))
         ));
         let bad = [
             (GarnetParams::default().dims(1), "dims"),

@@ -18,6 +18,21 @@ pub mod garnet;
 pub mod highway;
 
 pub use garnet::{Garnet, GarnetParams, GarnetShape};
+
+/// A built-in environment could not be made.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum EnvError {
+    /// A generator parameter out of range.
+    #[error(transparent)]
+    Param(#[from] crate::params::ParamError),
+    /// The MDP built is invalid.
+    #[error(transparent)]
+    Mdp(#[from] crate::mdp::MdpError),
+    /// Solving it failed.
+    #[error(transparent)]
+    Solve(#[from] crate::solve::SolveError),
+}
 pub use highway::{Action, Highway, HighwayState};
 
 #[cfg(test)]

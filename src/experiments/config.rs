@@ -284,7 +284,7 @@ pub struct ExperimentConfig {
     pub garnets: usize,
     /// The `H_E` grid: expert trajectory lengths, each `>= 1`, no repeats.
     pub horizons: Vec<usize>,
-    /// The algorithms, by [`build`](crate::algorithms::build) name, no repeats.
+    /// The algorithms, by [`build`](crate::registry::build) name, no repeats.
     pub algorithms: Vec<String>,
     /// Parameter overrides, applied to every selected algorithm that has the parameter (at least
     /// one must).

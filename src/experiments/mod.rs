@@ -4,7 +4,7 @@
 //! An [`Experiment`] runs every combination of an [`ExperimentConfig`]: for each MDP (the
 //! Highway, or each of `G` Garnets), each expert trajectory length `H_E`, each of `K` datasets and
 //! each algorithm (and each value of the swept parameters), it draws the demonstrations, fits the
-//! algorithm through the [`Apprentice`](crate::algorithms::Apprentice) trait and scores its policy
+//! algorithm through the [`Apprentice`](crate::model::Apprentice) trait and scores its policy
 //! by the criterion `T` ([`Evaluator`](crate::evaluation::Evaluator)). The protocols are those of
 //! the paper's section 5 as fixed by `protocol.md`:
 //!
@@ -37,9 +37,9 @@
 //! [`dataset`] rebuilds the demonstrations of any run.
 //!
 //! ## Parameters, overrides and sweeps
-//! Each algorithm is made by [`build`](crate::algorithms::build)`(name, overrides)`.
+//! Each algorithm is made by [`build`](crate::registry::build)`(name, overrides)`.
 //! [`ExperimentConfig::overrides`] and [`ExperimentConfig::sweeps`] name parameters by the keys
-//! of the algorithms' [`parameters()`](crate::algorithms::Apprentice::parameters). **The rule:** a
+//! of the algorithms' [`parameters()`](crate::model::Apprentice::parameters). **The rule:** a
 //! key applies to a selected algorithm when the key is among its default parameters and the
 //! algorithm accepts the key's values (`build(name, {key: value})` succeeds for each). An
 //! algorithm that has the key but refuses every value other than its default *fixes* the

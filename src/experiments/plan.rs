@@ -6,11 +6,11 @@ use serde_json::{Map, Value};
 
 use super::ExperimentError;
 use super::config::{ExperimentConfig, fnv1a};
-use crate::algorithms::Apprentice;
 use crate::error::{Error, Result};
+use crate::model::Apprentice;
 
 /// The function that makes an algorithm from its name and parameter overrides, as
-/// [`build`](crate::algorithms::build) does.
+/// [`build`](crate::registry::build) does.
 pub type Builder<'a> = dyn Fn(&str, &Map<String, Value>) -> Result<Box<dyn Apprentice>> + Sync + 'a;
 
 /// Which selected algorithms a parameter key (override or sweep) applies to.
@@ -348,7 +348,7 @@ mod tests {
             .iter()
             .map(|(k, v)| (k.to_string(), v.clone()))
             .collect();
-        let plan = Plan::new(&config, &crate::algorithms::build).unwrap();
+        let plan = Plan::new(&config, &crate::registry::build).unwrap();
         plan.variants
             .iter()
             .map(|v| (v.series.algorithm.clone(), v.parameters["features"].clone()))

@@ -16,12 +16,14 @@ use super::environment::{Environment, StandardEnvironment, TAG_FIT, dataset};
 use super::plan::{Applicability, Builder, Plan, RunKey, RunSpec, Series};
 use super::records::{self, RunRecord, Writer};
 use super::summary::{Manifest, Summary, write_outputs};
-use crate::algorithms::{self, Apprentice, Task};
 use crate::error::{Error, Result};
 use crate::evaluation::Evaluator;
 use crate::mdp::SparseMdp;
+use crate::mdp::Task;
+use crate::model::Apprentice;
 use crate::params::ParamGuard;
 use crate::policy::DeterministicPolicy;
+use crate::registry;
 use crate::rng;
 
 /// What an experiment reports while it runs. Every hook has a default that does nothing; hooks
@@ -99,7 +101,7 @@ impl RunOptions {
 }
 
 /// An experiment: a configuration, the environment its MDPs come from and the function that makes
-/// its algorithms (by default the paper's, and [`algorithms::build`]).
+/// its algorithms (by default the paper's, and [`registry::build`]).
 ///
 /// ```no_run
 /// use rcal::experiments::{Experiment, ExperimentConfig, ExperimentKind, Preset, RunOptions};
@@ -129,7 +131,7 @@ impl<'a> Experiment<'a> {
         Experiment {
             config,
             environment,
-            builder: Box::new(algorithms::build),
+            builder: Box::new(registry::build),
         }
     }
 
@@ -139,7 +141,7 @@ impl<'a> Experiment<'a> {
         self
     }
 
-    /// Make the algorithms with `builder` instead of [`algorithms::build`] (to run algorithms of
+    /// Make the algorithms with `builder` instead of [`registry::build`] (to run algorithms of
     /// your own; fall back on `build` for the others).
     pub fn with_builder(
         mut self,

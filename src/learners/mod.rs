@@ -21,7 +21,7 @@
 //! are the project's (`algorithms.md`) for the paper's weak learner: split nodes of at least 10
 //! rows, leaves of at least 1 row, no depth cap. [`MultiClassTree`] is the same grower as a plain multi-class classifier
 //! of state features (no action input), for the "classification tree" baseline; its
-//! [`MultiClassTreeModel`] is a [`Scorer`](crate::algorithms::Scorer) (`"multiclass_tree"`).
+//! [`MultiClassTreeModel`] is a [`Scorer`](crate::model::Scorer) (`"multiclass_tree"`).
 //!
 //! A new weak learner implements [`WeakLearner`] and its model [`WeakModel`] under its own
 //! typetag name (see `examples/custom_learner.rs`).

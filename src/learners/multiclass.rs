@@ -19,9 +19,9 @@ use serde::{Deserialize, Serialize};
 
 use super::cart::{self, Criterion, Growth, Node, Problem, Response, Tree};
 use super::{LearnerError, Rows};
-use crate::algorithms::Scorer;
+use crate::base::argmax_lowest;
+use crate::model::Scorer;
 use crate::params::{ParamError, ParamGuard};
-use crate::solve::argmax_lowest;
 
 /// A weighted multi-class CART classifier of state features.
 ///

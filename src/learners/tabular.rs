@@ -165,7 +165,7 @@ impl WeakLearner for TabularLearner {
 }
 
 fn sgn(x: f64) -> f64 {
-    crate::boosting::sign(x)
+    crate::base::sign(x)
 }
 
 #[cfg(test)]

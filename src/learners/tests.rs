@@ -5,7 +5,7 @@ use rand::Rng;
 
 use super::cart::{Criterion, Node, Tree};
 use super::*;
-use crate::algorithms::Scorer;
+use crate::model::Scorer;
 
 /// Owned training rows.
 #[derive(Debug, Clone)]

@@ -68,7 +68,7 @@ use ndarray::Array2;
 use serde::de::{self, DeserializeSeed, IgnoredAny, MapAccess, SeqAccess, Visitor};
 
 use super::{Duplicates, MdpError, SparseMdp, SparseMdpBuilder};
-use crate::error::Error;
+use crate::base::IoError;
 
 /// The value of the `format` field.
 pub const FORMAT: &str = "rcal-mdp/1";
@@ -183,21 +183,21 @@ pub fn to_string(mdp: &SparseMdp) -> String {
     out
 }
 
-/// Read an MDP file. Errors name the file: [`Error::Io`] when it cannot be read,
-/// [`Error::MdpFile`] when its content is rejected.
-pub fn load(path: impl AsRef<Path>) -> Result<SparseMdp, Error> {
+/// Read an MDP file. Errors name the file: [`MdpError::Io`] when it cannot be read,
+/// [`MdpError::InFile`] when its content is rejected.
+pub fn load(path: impl AsRef<Path>) -> Result<SparseMdp, MdpError> {
     let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    from_str(&text).map_err(|source| Error::MdpFile {
+    let text = std::fs::read_to_string(path).map_err(|e| MdpError::Io(IoError::new(path, &e)))?;
+    from_str(&text).map_err(|source| MdpError::InFile {
         path: path.display().to_string(),
-        source,
+        source: Box::new(source),
     })
 }
 
 /// Write an MDP file, atomically: the text goes to a temporary file in the same directory, which
 /// is then renamed over `path`, so a failed save leaves no partial file (and any previous file
 /// intact). Errors name `path`.
-pub fn save(mdp: &SparseMdp, path: impl AsRef<Path>) -> Result<(), Error> {
+pub fn save(mdp: &SparseMdp, path: impl AsRef<Path>) -> Result<(), MdpError> {
     let path = path.as_ref();
     let text = to_string(mdp);
     let (tmp, mut file) = create_temp(path)?;
@@ -207,18 +207,18 @@ pub fn save(mdp: &SparseMdp, path: impl AsRef<Path>) -> Result<(), Error> {
     drop(file);
     if let Err(e) = written.and_then(|()| std::fs::rename(&tmp, path)) {
         let _ = std::fs::remove_file(&tmp);
-        return Err(Error::io(path, e));
+        return Err(MdpError::Io(IoError::new(path, &e)));
     }
     Ok(())
 }
 
 /// A new, empty temporary file next to `path`.
-fn create_temp(path: &Path) -> Result<(PathBuf, File), Error> {
+fn create_temp(path: &Path) -> Result<(PathBuf, File), MdpError> {
     let name = path.file_name().ok_or_else(|| {
-        Error::io(
+        MdpError::Io(IoError::new(
             path,
-            io::Error::new(io::ErrorKind::InvalidInput, "not a file path"),
-        )
+            &io::Error::new(io::ErrorKind::InvalidInput, "not a file path"),
+        ))
     })?;
     let dir = path.parent().unwrap_or(Path::new(""));
     let mut last = None;
@@ -230,10 +230,13 @@ fn create_temp(path: &Path) -> Result<(PathBuf, File), Error> {
         match OpenOptions::new().write(true).create_new(true).open(&tmp) {
             Ok(file) => return Ok((tmp, file)),
             Err(e) if e.kind() == io::ErrorKind::AlreadyExists => last = Some(e),
-            Err(e) => return Err(Error::io(path, e)),
+            Err(e) => return Err(MdpError::Io(IoError::new(path, &e))),
         }
     }
-    Err(Error::io(path, last.expect("at least one attempt")))
+    Err(MdpError::Io(IoError::new(
+        path,
+        &last.expect("at least one attempt"),
+    )))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1430,7 +1433,7 @@ mod tests {
             format!("{}: `gamma` = 1.5: must be in [0, 1)", path.display())
         );
         let e = load(dir.join("absent.json")).unwrap_err();
-        assert!(matches!(e, Error::Io { .. }), "{e}");
+        assert!(matches!(e, MdpError::Io(_)), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -18,8 +18,10 @@
 pub mod format;
 pub mod random;
 mod sparse;
+mod task;
 
 pub use sparse::{Duplicates, PROBABILITY_TOLERANCE, SparseMdp, SparseMdpBuilder};
+pub use task::Task;
 
 use rand::{Rng, RngCore};
 
@@ -84,6 +86,17 @@ pub(crate) fn sample_categorical(pairs: &[(usize, f64)], rng: &mut dyn RngCore) 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum MdpError {
+    /// An MDP file that cannot be read or written.
+    #[error(transparent)]
+    Io(#[from] crate::base::IoError),
+    /// An MDP file whose content is rejected, with the file's name.
+    #[error("{path}: {source}")]
+    InFile {
+        /// The file.
+        path: String,
+        /// What is wrong with it.
+        source: Box<MdpError>,
+    },
     /// A size (states, actions) is zero or too large.
     #[error("`{field}` = {value}: {reason}")]
     Size {

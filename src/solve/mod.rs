@@ -20,8 +20,7 @@ use serde::{Deserialize, Serialize};
 use crate::mdp::SparseMdp;
 use crate::params::{ParamError, ParamGuard};
 
-/// Relative tolerance of the tie rule: `1e-9 * max(1, |max|)`.
-pub const TIE_TOLERANCE: f64 = 1e-9;
+pub use crate::base::{TIE_TOLERANCE, argmax_lowest};
 
 /// A solver failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -80,22 +79,6 @@ fn check_scale(rewards: &[f64], gamma: f64) -> Result<(), SolveError> {
             bound,
         })
     }
-}
-
-/// The index of the largest value, ties (within `1e-9 * max(1, |max|)`) to the lowest index.
-///
-/// NaN values are never chosen unless every value is NaN (then 0). Panics on an empty slice.
-pub fn argmax_lowest(values: &[f64]) -> usize {
-    let max = values
-        .iter()
-        .copied()
-        .filter(|v| !v.is_nan())
-        .fold(f64::NEG_INFINITY, f64::max);
-    if max == f64::NEG_INFINITY && values.iter().all(|v| v.is_nan()) {
-        return 0;
-    }
-    let tol = TIE_TOLERANCE * max.abs().max(1.0);
-    values.iter().position(|&v| v >= max - tol).unwrap_or(0)
 }
 
 /// `Q(s, a) = R(s, a) + gamma sum_{s'} P(s' | s, a) V(s')`, indexed by pair (`s * N_A + a`).

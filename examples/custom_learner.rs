@@ -58,7 +58,7 @@ impl WeakLearner for NearestCentroid {
         true
     }
 
-    fn fit(&self, rows: &Rows<'_>) -> Result<NearestCentroidModel, LearnerError> {
+    fn fit(&self, rows: &Rows<'_>, _rng: &mut dyn rand::RngCore) -> Result<NearestCentroidModel, LearnerError> {
         rows.validate()?; // lengths, NaN, negative weights, actions in range, something to fit
         let d = rows.features.ncols();
         // Weighted sums of features and weights per (action, label).
@@ -110,7 +110,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         weights: &weights,
     };
 
-    let model = NearestCentroid.fit(&rows)?;
+    let model = NearestCentroid.fit(&rows, &mut rcal::rng::seeded(0))?;
     println!("k(x, a) of the fitted nearest-centroid learner:");
     for x in [[0.5, 0.5], [2.4, 0.5], [4.5, 0.5]] {
         let k: Vec<f64> = (0..2).map(|a| model.predict(&x, a)).collect();
@@ -142,12 +142,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for (name, ensemble) in [
         (
             "nearest centroid",
-            rcal::boosting::Booster::new(NearestCentroid).fit(&task, &demos)?,
+            rcal::boosting::Booster::new(NearestCentroid).fit(&task, &demos, &mut rcal::rng::seeded(0))?,
         ),
         (
             "classification tree",
             rcal::boosting::Booster::new(rcal::learners::ClassificationTree::default())
-                .fit(&task, &demos)?,
+                .fit(&task, &demos, &mut rcal::rng::seeded(0))?,
         ),
     ] {
         let model = rcal::algorithms::FittedModel::new(

@@ -54,9 +54,9 @@ fn main() -> rcal::Result<()> {
             vec![],
         )?;
         let ensembles = [
-            rcal.fit(&task, &demos)?,
-            boosted.fit(&task, &demos)?,
-            squared.fit(&task, &demos)?,
+            rcal.fit(&task, &demos, &mut rcal::rng::seeded(0))?,
+            boosted.fit(&task, &demos, &mut rcal::rng::seeded(0))?,
+            squared.fit(&task, &demos, &mut rcal::rng::seeded(0))?,
         ];
         for (ensemble, out) in ensembles.into_iter().zip(t.iter_mut()) {
             let model = FittedModel::new("rcal", serde_json::json!({}), &task, Box::new(ensemble));

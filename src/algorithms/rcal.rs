@@ -289,7 +289,8 @@ impl ParamGuard for RcalParams {
 
 /// RCAL (or boosted classification): the booster as an [`Apprentice`].
 ///
-/// Deterministic: the run's random stream is not used, so the same data give the same model.
+/// The run's random stream goes to the weak learner (the built-in learners draw nothing, so
+/// with them the same data give the same model).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Rcal {
     name: &'static str,
@@ -346,20 +347,21 @@ impl Rcal {
         &self.params
     }
 
-    /// Fit, reporting each boosting round to `observer`.
+    /// Fit, the weak learner drawing from `rng`, reporting each boosting round to `observer`.
     pub fn fit_observed(
         &self,
         task: &Task<'_>,
         demos: &Demonstrations,
+        rng: &mut dyn RngCore,
         observer: &mut dyn Observer,
     ) -> Result<FittedModel> {
         self.params.check()?;
         let ensemble = match self.params.weak_learner()? {
-            AnyLearner::Tree(l) => self.boost(l, task, demos, observer),
-            AnyLearner::Stump(l) => self.boost(l, task, demos, observer),
-            AnyLearner::RegressionTree(l) => self.boost(l, task, demos, observer),
-            AnyLearner::Linear(l) => self.boost(l, task, demos, observer),
-            AnyLearner::Tabular(l) => self.boost(l, task, demos, observer),
+            AnyLearner::Tree(l) => self.boost(l, task, demos, rng, observer),
+            AnyLearner::Stump(l) => self.boost(l, task, demos, rng, observer),
+            AnyLearner::RegressionTree(l) => self.boost(l, task, demos, rng, observer),
+            AnyLearner::Linear(l) => self.boost(l, task, demos, rng, observer),
+            AnyLearner::Tabular(l) => self.boost(l, task, demos, rng, observer),
         }?;
         Ok(FittedModel::new(
             self.name,
@@ -374,6 +376,7 @@ impl Rcal {
         learner: L,
         task: &Task<'_>,
         demos: &Demonstrations,
+        rng: &mut dyn RngCore,
         observer: &mut dyn Observer,
     ) -> Result<crate::boosting::Ensemble> {
         let p = &self.params;
@@ -388,7 +391,7 @@ impl Rcal {
             params: p.boost_params(),
         };
         booster
-            .fit_observed(task, demos, observer)
+            .fit_observed(task, demos, rng, observer)
             .map_err(Error::from)
     }
 }
@@ -410,9 +413,9 @@ impl Apprentice for Rcal {
         &self,
         task: &Task<'_>,
         demos: &Demonstrations,
-        _rng: &mut dyn RngCore,
+        rng: &mut dyn RngCore,
     ) -> Result<FittedModel> {
-        self.fit_observed(task, demos, &mut ())
+        self.fit_observed(task, demos, rng, &mut ())
     }
 }
 
@@ -632,10 +635,10 @@ mod tests {
         };
         let tree = ClassificationTree::default()
             .with_min_samples_split(2)
-            .fit(&rows)
+            .fit(&rows, &mut crate::rng::seeded(0))
             .unwrap();
-        let linear = LinearLeastSquares::default().fit(&rows).unwrap();
-        let table = TabularLearner::regressor().fit(&rows).unwrap();
+        let linear = LinearLeastSquares::default().fit(&rows, &mut crate::rng::seeded(0)).unwrap();
+        let table = TabularLearner::regressor().fit(&rows, &mut crate::rng::seeded(0)).unwrap();
         // q(s, a) = -(1 k_tree + 0.5 k_linear + 0.25 k_table)
         let expected: Vec<f64> = (0..10)
             .map(|p| {

@@ -4,7 +4,9 @@ use ndarray::ArrayView2;
 use serde::{Deserialize, Serialize};
 
 use crate::learners::WeakModel;
+use crate::mdp::Task;
 use crate::model::Scorer;
+use crate::policy::DeterministicPolicy;
 
 /// `q_T(x, a) = -sum_i xi_i k_i(x, a)`: the boosted score function, the paper's
 /// `q_T = q_0 - sum_i xi_i k*_i` with `q_0 = 0`.
@@ -52,6 +54,26 @@ impl Ensemble {
     /// The number of actions.
     pub fn num_actions(&self) -> usize {
         self.num_actions
+    }
+
+    /// `q_T(s, a)` for every pair of `task` (`s * num_actions + a`), computed as a saved model
+    /// computes them (bit for bit). Panics if the task's sizes differ from the ensemble's; use
+    /// [`Scorer::check`] first on an ensemble of unknown origin.
+    pub fn scores(&self, task: &Task<'_>) -> Vec<f64> {
+        assert_eq!(
+            (task.num_actions(), task.feature_dim()),
+            (self.num_actions, self.feature_dim),
+            "the task's actions and features must be the ensemble's"
+        );
+        let mut q = vec![0.0; task.num_states() * self.num_actions];
+        Scorer::scores_all(self, task.features().view(), &mut q);
+        q
+    }
+
+    /// The greedy policy `argmax_a q_T(s, a)` over every state of `task`, ties to the lowest
+    /// action (as [`FittedModel::policy`](crate::model::FittedModel::policy) gives it).
+    pub fn policy(&self, task: &Task<'_>) -> DeterministicPolicy {
+        DeterministicPolicy::greedy(&self.scores(task), self.num_actions)
     }
 
     /// `q_T(features, a)` for every action, written into `out` (`out.len() == num_actions`).

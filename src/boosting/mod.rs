@@ -73,6 +73,7 @@ pub use regularizer::{NoRegularizer, Regularizer, RegularizerKind, RewardSparsit
 pub use steps::{Constant, Harmonic, PowerDecay, StepSize};
 
 use ndarray::ArrayView2;
+use rand::RngCore;
 use serde::{Deserialize, Serialize};
 
 use crate::data::{DataError, Demonstrations};
@@ -226,12 +227,16 @@ impl Observer for History {
 ///
 /// ```no_run
 /// # use rcal::boosting::{Booster, RewardSparsity, Harmonic, UnitMargin};
-/// # fn demo<L: rcal::learners::WeakLearner>(learner: L, task: &rcal::algorithms::Task<'_>,
+/// # fn demo<L: rcal::learners::WeakLearner>(learner: L, task: &rcal::mdp::Task<'_>,
 /// #         demos: &rcal::data::Demonstrations) -> Result<(), rcal::boosting::BoostError> {
 /// let booster = Booster::new(learner).lambda(0.1).rounds(30); // the paper's defaults
-/// let ensemble = booster.fit(task, demos)?;
+/// let ensemble = booster.fit(task, demos, &mut rcal::rng::seeded(0))?;
+/// let policy = ensemble.policy(task); // greedy in q_T, ties to the lowest action
 /// # Ok(()) }
 /// ```
+///
+/// A booster is also an [`Apprentice`](crate::model::Apprentice) (when its parts serialise, for
+/// the parameters it reports), so the experiments and user code can run it like any algorithm.
 #[derive(Debug, Clone)]
 pub struct Booster<L, M = UnitMargin, R = RewardSparsity, S = Harmonic> {
     /// The weak learner.
@@ -329,9 +334,15 @@ where
         }
     }
 
-    /// Boost on `demos` in `task`; see [`fit_observed`](Self::fit_observed).
-    pub fn fit(&self, task: &Task<'_>, demos: &Demonstrations) -> Result<Ensemble, BoostError> {
-        self.fit_observed(task, demos, &mut ())
+    /// Boost on `demos` in `task`, the weak learner drawing from `rng` (the run's random
+    /// stream); see [`fit_observed`](Self::fit_observed).
+    pub fn fit(
+        &self,
+        task: &Task<'_>,
+        demos: &Demonstrations,
+        rng: &mut dyn RngCore,
+    ) -> Result<Ensemble, BoostError> {
+        self.fit_observed(task, demos, rng, &mut ())
     }
 
     /// Boost on `demos` in `task`, reporting each round to `observer`.
@@ -343,6 +354,7 @@ where
         &self,
         task: &Task<'_>,
         demos: &Demonstrations,
+        rng: &mut dyn RngCore,
         observer: &mut dyn Observer,
     ) -> Result<Ensemble, BoostError> {
         self.params.check()?;
@@ -403,7 +415,7 @@ where
             };
             let model = self
                 .learner
-                .fit(&rows)
+                .fit(&rows, rng)
                 .map_err(|source| BoostError::Learner { round, source })?;
             for p in 0..np {
                 model.predict_actions(points.features(p), &mut buf);
@@ -432,6 +444,53 @@ where
             });
         }
         Ok(Ensemble::new(na, dim, terms))
+    }
+}
+
+/// The booster as an algorithm: `name()` is `"rcal"` (`"boosted"` when `lambda = 0`), the
+/// parameters are `lambda`, `rounds`, `gamma` and each part serialised under `learner`, `margin`,
+/// `regularizer`, `steps`.
+impl<L, M, R, S> crate::model::Apprentice for Booster<L, M, R, S>
+where
+    L: WeakLearner + Serialize,
+    M: Margin + Serialize,
+    R: Regularizer + Serialize,
+    S: StepSize + Serialize,
+{
+    fn name(&self) -> &str {
+        if self.params.lambda == 0.0 {
+            "boosted"
+        } else {
+            "rcal"
+        }
+    }
+
+    fn parameters(&self) -> serde_json::Value {
+        let part = |v: Result<serde_json::Value, serde_json::Error>| v.unwrap_or_default();
+        serde_json::json!({
+            "lambda": self.params.lambda,
+            "rounds": self.params.rounds,
+            "gamma": self.params.gamma,
+            "learner": part(serde_json::to_value(&self.learner)),
+            "margin": part(serde_json::to_value(&self.margin)),
+            "regularizer": part(serde_json::to_value(&self.regularizer)),
+            "steps": part(serde_json::to_value(&self.steps)),
+        })
+    }
+
+    fn fit(
+        &self,
+        task: &Task<'_>,
+        demos: &Demonstrations,
+        rng: &mut dyn RngCore,
+    ) -> crate::Result<crate::model::FittedModel> {
+        let ensemble = Booster::fit(self, task, demos, rng)?;
+        Ok(crate::model::FittedModel::new(
+            crate::model::Apprentice::name(self),
+            crate::model::Apprentice::parameters(self),
+            task,
+            Box::new(ensemble),
+        ))
     }
 }
 

@@ -185,7 +185,7 @@ impl WeakLearner for Recorder {
     fn is_classifier(&self) -> bool {
         self.inner.classifier
     }
-    fn fit(&self, rows: &Rows<'_>) -> Result<TabularModel, LearnerError> {
+    fn fit(&self, rows: &Rows<'_>, rng: &mut dyn rand::RngCore) -> Result<TabularModel, LearnerError> {
         let r = (0..rows.len())
             .map(|i| {
                 (
@@ -197,7 +197,7 @@ impl WeakLearner for Recorder {
             })
             .collect();
         self.rows.lock().unwrap().push(r);
-        self.inner.fit(rows)
+        self.inner.fit(rows, rng)
     }
 }
 
@@ -224,7 +224,7 @@ fn rows_carry_the_papers_weights_for_classifiers_and_regressors() {
             ..Default::default()
         })
         .rounds(1);
-        booster.fit(&task, &demos).unwrap();
+        booster.fit(&task, &demos, &mut crate::rng::seeded(0)).unwrap();
         let rows = booster.learner.rows.lock().unwrap()[0].clone();
         let mut got: Vec<_> = rows.iter().map(|(f, a, t, w)| (f[0], *a, *t, *w)).collect();
         got.sort_by(|x, y| x.partial_cmp(y).unwrap());
@@ -275,7 +275,7 @@ fn a_tabular_regressor_round_is_an_exact_subgradient_step() {
     let mut seen = LastScores::default();
     Booster::new(TabularLearner::regressor())
         .rounds(1)
-        .fit_observed(&task, &demos, &mut seen)
+        .fit_observed(&task, &demos, &mut crate::rng::seeded(0), &mut seen)
         .unwrap();
     // q_1 = q_0 - xi_0 * N_E * g with xi_0 = 1, N_E = 4, at every cell of every data point
     for (s, row) in &seen.0 {
@@ -308,7 +308,7 @@ fn the_cache_equals_the_ensemble_bit_for_bit_and_the_model_round_trips() {
     let mut seen = LastScores::default();
     let ens = Booster::new(TabularLearner::classifier())
         .rounds(7)
-        .fit_observed(&task, &demos, &mut seen)
+        .fit_observed(&task, &demos, &mut crate::rng::seeded(0), &mut seen)
         .unwrap();
     assert_eq!(ens.len(), 7);
     let json = serde_json::to_string(&ens).unwrap();
@@ -333,13 +333,13 @@ fn zero_lambda_is_boosted_classification() {
         .lambda(0.0)
         .rounds(6);
     let b = a.clone().with_regularizer(NoRegularizer);
-    let ja = serde_json::to_string(&a.fit(&task, &demos).unwrap()).unwrap();
-    let jb = serde_json::to_string(&b.fit(&task, &demos).unwrap()).unwrap();
+    let ja = serde_json::to_string(&a.fit(&task, &demos, &mut crate::rng::seeded(0)).unwrap()).unwrap();
+    let jb = serde_json::to_string(&b.fit(&task, &demos, &mut crate::rng::seeded(0)).unwrap()).unwrap();
     assert_eq!(ja, jb);
     // and lambda > 0 changes the model here (the reward term has mass from round 1)
     let c = a.clone().lambda(1.0);
     assert_ne!(
-        serde_json::to_string(&c.fit(&task, &demos).unwrap()).unwrap(),
+        serde_json::to_string(&c.fit(&task, &demos, &mut crate::rng::seeded(0)).unwrap()).unwrap(),
         ja
     );
 }
@@ -349,20 +349,20 @@ fn bad_parameters_and_data_are_refused() {
     let (mdp, demos) = small_problem();
     let task = Task::new(&mdp);
     let b = Booster::new(TabularLearner::classifier());
-    let e = b.clone().lambda(-1.0).fit(&task, &demos).unwrap_err();
+    let e = b.clone().lambda(-1.0).fit(&task, &demos, &mut crate::rng::seeded(0)).unwrap_err();
     assert!(e.to_string().contains("`lambda` = -1"), "{e}");
-    let e = b.clone().rounds(0).fit(&task, &demos).unwrap_err();
+    let e = b.clone().rounds(0).fit(&task, &demos, &mut crate::rng::seeded(0)).unwrap_err();
     assert!(e.to_string().contains("`rounds` = 0"), "{e}");
-    let e = b.clone().gamma(Some(1.0)).fit(&task, &demos).unwrap_err();
+    let e = b.clone().gamma(Some(1.0)).fit(&task, &demos, &mut crate::rng::seeded(0)).unwrap_err();
     assert!(e.to_string().contains("`gamma` = 1"), "{e}");
     let e = b
         .clone()
         .with_steps(Constant(f64::NAN))
-        .fit(&task, &demos)
+        .fit(&task, &demos, &mut crate::rng::seeded(0))
         .unwrap_err();
     assert!(matches!(e, BoostError::Step { round: 0, .. }), "{e}");
     let bad = Demonstrations::new(vec![t(0, 0, 0, 5, 1)], vec![]).unwrap();
-    let e = b.fit(&task, &bad).unwrap_err();
+    let e = b.fit(&task, &bad, &mut crate::rng::seeded(0)).unwrap_err();
     assert_eq!(
         e.to_string(),
         "transition 0: action 5 is out of range (there are 3)"
@@ -380,7 +380,7 @@ fn a_stationary_point_stops_early() {
     let ens = Booster::new(TabularLearner::classifier())
         .with_margin(ZeroMargin)
         .lambda(0.0)
-        .fit_observed(&task, &demos, &mut h)
+        .fit_observed(&task, &demos, &mut crate::rng::seeded(0), &mut h)
         .unwrap();
     assert!(ens.is_empty());
     assert_eq!(h.stationary, Some(0));
@@ -408,7 +408,7 @@ fn a_mass_outside_the_data_is_an_error() {
     let demos = Demonstrations::new(vec![t(0, 0, 0, 1, 1)], vec![]).unwrap();
     let e = Booster::new(TabularLearner::classifier())
         .with_regularizer(Stray)
-        .fit(&task, &demos)
+        .fit(&task, &demos, &mut crate::rng::seeded(0))
         .unwrap_err();
     assert!(
         e.to_string()
@@ -446,9 +446,9 @@ fn tree_models_score_all_actions_in_one_descent_like_one_by_one() {
         weights: &weights,
     };
     let models: Vec<Box<dyn WeakModel>> = vec![
-        Box::new(ClassificationTree::default().fit(&rows).unwrap()),
-        Box::new(RegressionTree::default().fit(&rows).unwrap()),
-        Box::new(Stump::default().fit(&rows).unwrap()),
+        Box::new(ClassificationTree::default().fit(&rows, &mut crate::rng::seeded(0)).unwrap()),
+        Box::new(RegressionTree::default().fit(&rows, &mut crate::rng::seeded(0)).unwrap()),
+        Box::new(Stump::default().fit(&rows, &mut crate::rng::seeded(0)).unwrap()),
     ];
     let mut out = [0.0; 7];
     for m in &models {

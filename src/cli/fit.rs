@@ -117,7 +117,7 @@ pub fn run_fit(args: FitArgs) -> rcal::Result<()> {
     let mut rng = rcal::rng::seeded(args.seed);
     let model = if args.trace && matches!(args.algorithm.as_str(), "rcal" | "boosted") {
         let rcal = rcal::algorithms::Rcal::from_overrides(&args.algorithm, &overrides(&args)?)?;
-        rcal.fit_observed(&task, &demos, &mut Trace)?
+        rcal.fit_observed(&task, &demos, &mut rng, &mut Trace)?
     } else {
         apprentice.fit(&task, &demos, &mut rng)?
     };

@@ -156,7 +156,7 @@ impl WeakLearner for ClassificationTree {
         true
     }
 
-    fn fit(&self, rows: &Rows<'_>) -> Result<ClassificationTreeModel, LearnerError> {
+    fn fit(&self, rows: &Rows<'_>, _rng: &mut dyn rand::RngCore) -> Result<ClassificationTreeModel, LearnerError> {
         self.check()?;
         let tree = fit_signs(rows, &self.growth(), self.criterion)?;
         Ok(ClassificationTreeModel { tree })
@@ -317,7 +317,7 @@ impl WeakLearner for RegressionTree {
         false
     }
 
-    fn fit(&self, rows: &Rows<'_>) -> Result<RegressionTreeModel, LearnerError> {
+    fn fit(&self, rows: &Rows<'_>, _rng: &mut dyn rand::RngCore) -> Result<RegressionTreeModel, LearnerError> {
         self.check()?;
         let tree = fit_values(rows, &self.growth)?;
         Ok(RegressionTreeModel { tree })
@@ -437,7 +437,7 @@ impl WeakLearner for Stump {
         self.criterion.is_classification()
     }
 
-    fn fit(&self, rows: &Rows<'_>) -> Result<StumpModel, LearnerError> {
+    fn fit(&self, rows: &Rows<'_>, _rng: &mut dyn rand::RngCore) -> Result<StumpModel, LearnerError> {
         self.check()?;
         let tree = if self.is_classifier() {
             fit_signs(rows, &self.growth(), self.criterion)?

@@ -68,7 +68,11 @@ fn bench_fit<L: WeakLearner>(
     d: &Data,
 ) {
     c.bench_with_input(BenchmarkId::new(name, d.actions.len()), d, |b, d| {
-        b.iter(|| learner.fit(&rows(d), &mut rcal::rng::seeded(0)).expect("fit"))
+        b.iter(|| {
+            learner
+                .fit(&rows(d), &mut rcal::rng::seeded(0))
+                .expect("fit")
+        })
     });
 }
 
@@ -173,7 +177,9 @@ fn rcal_like(c: &mut Criterion) {
     // Scoring all 729 states x 5 actions with one fitted tree, state by state and as one batch
     // (the booster scores each new tree at its data points, and the final policy at every
     // state).
-    let tree = ClassificationTree::default().fit(&rows(&d), &mut rcal::rng::seeded(0)).expect("fit");
+    let tree = ClassificationTree::default()
+        .fit(&rows(&d), &mut rcal::rng::seeded(0))
+        .expect("fit");
     let states = Highway::default().sparse().features().clone();
     group.bench_function("classification_tree/predict_729x5", |b| {
         let mut out = [0.0; 5];

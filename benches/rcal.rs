@@ -4,10 +4,11 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 
-use rcal::algorithms::{Apprentice, LearnerKind, Rcal, RcalParams, Task};
+use rcal::algorithms::{Apprentice, Task};
 use rcal::data::{Demonstrations, sample_trajectories};
 use rcal::env::Highway;
 use rcal::policy::{DeterministicPolicy, UniformPolicy};
+use rcal::registry::Registry;
 
 fn bench(c: &mut Criterion) {
     let mdp = Highway::new(0.99).unwrap().sparse();
@@ -26,11 +27,9 @@ fn bench(c: &mut Criterion) {
     );
     let with_random = Demonstrations::new(de.clone(), dr).unwrap();
     let expert_only = Demonstrations::new(de, vec![]).unwrap();
-    let rcal = Rcal::new(RcalParams {
-        learner: LearnerKind::Tree,
-        ..RcalParams::default()
-    });
-    let boosted = Rcal::boosted(rcal.params().clone());
+    let registry = Registry::builtin();
+    let rcal = registry.rcal("rcal", &Default::default()).unwrap();
+    let boosted = registry.rcal("boosted", &Default::default()).unwrap();
 
     let mut group = c.benchmark_group("highway");
     for (name, algo, demos) in [

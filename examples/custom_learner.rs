@@ -9,17 +9,23 @@
 //! (`WeakModel`, serialisable under its own typetag name so saved ensembles can hold it), and
 //! the input checks (`Rows::validate`).
 //!
-//! Run with `cargo run --release --example custom_learner`.
+//! Registered under the name `nearest-centroid`, it goes through every door the built-ins use:
+//! this example is the full `rcal` command with it inside (`fit`, `evaluate`, `experiment`,
+//! sweeps), e.g.
+//!
+//! `cargo run --release --example custom_learner -- experiment highway --set learner=nearest-centroid --he 20,50`
 
-use ndarray::array;
+use std::process::ExitCode;
+
 use rcal::learners::{LearnerError, Rows, WeakLearner, WeakModel};
+use rcal::registry::Registry;
 use serde::{Deserialize, Serialize};
 
 // ---------------------------------------------------------------------------------------------
 // 1. The learner and its model.
 
-/// Nearest weighted centroid, per action.
-#[derive(Debug, Clone, Copy, Default)]
+/// Nearest weighted centroid, per action (no options: a unit struct).
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
 pub struct NearestCentroid;
 
 /// One centroid per (action, label): `centroids[a][0]` for `-1`, `[1]` for `+1`.
@@ -58,7 +64,11 @@ impl WeakLearner for NearestCentroid {
         true
     }
 
-    fn fit(&self, rows: &Rows<'_>, _rng: &mut dyn rand::RngCore) -> Result<NearestCentroidModel, LearnerError> {
+    fn fit(
+        &self,
+        rows: &Rows<'_>,
+        _rng: &mut dyn rand::RngCore,
+    ) -> Result<NearestCentroidModel, LearnerError> {
         rows.validate()?; // lengths, NaN, negative weights, actions in range, something to fit
         let d = rows.features.ncols();
         // Weighted sums of features and weights per (action, label).
@@ -86,78 +96,12 @@ impl WeakLearner for NearestCentroid {
 }
 
 // ---------------------------------------------------------------------------------------------
-// 2. Use it.
+// 2. The full `rcal` command with it inside.
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    // Six rows of a two-feature, two-action problem: action 0 is good on the left (x0 small),
-    // action 1 on the right.
-    let features = array![
-        [0.0, 1.0],
-        [1.0, 0.0],
-        [4.0, 1.0],
-        [5.0, 0.0],
-        [0.0, 0.0],
-        [5.0, 1.0]
-    ];
-    let actions = [0, 0, 0, 1, 1, 1];
-    let targets = [1.0, 1.0, -1.0, 1.0, -1.0, 1.0];
-    let weights = [1.0, 1.0, 2.0, 1.0, 1.0, 0.5];
-    let rows = Rows {
-        features: features.view(),
-        actions: &actions,
-        num_actions: 2,
-        targets: &targets,
-        weights: &weights,
-    };
-
-    let model = NearestCentroid.fit(&rows, &mut rcal::rng::seeded(0))?;
-    println!("k(x, a) of the fitted nearest-centroid learner:");
-    for x in [[0.5, 0.5], [2.4, 0.5], [4.5, 0.5]] {
-        let k: Vec<f64> = (0..2).map(|a| model.predict(&x, a)).collect();
-        println!("  x = {x:?}: k(x, 0) = {:+}, k(x, 1) = {:+}", k[0], k[1]);
-    }
-
-    // Saved and loaded through the trait object, as a saved ensemble stores it.
-    let boxed: Box<dyn WeakModel> = Box::new(model);
-    let json = serde_json::to_string(&boxed)?;
-    println!("saved: {json}");
-    let loaded: Box<dyn WeakModel> = serde_json::from_str(&json)?;
-    assert_eq!(
-        loaded.predict(&[4.5, 0.5], 1),
-        boxed.predict(&[4.5, 0.5], 1)
-    );
-
-    // 3. Boosting it: the booster is generic over `WeakLearner`, so `NearestCentroid` plugs in
-    //    wherever `ClassificationTree` does. RCAL (lambda 0.1, 30 rounds) on the Highway with 5
-    //    expert trajectories of length 50, scored by the paper's criterion T (0 is the expert).
-    let mdp = rcal::env::Highway::new(0.99)?.sparse();
-    let task = rcal::algorithms::Task::new(&mdp);
-    let evaluator = rcal::evaluation::Evaluator::new(&mdp)?;
-    let expert = rcal::policy::DeterministicPolicy::new(evaluator.expert().policy.clone(), 5)?;
-    let mut rng = rcal::rng::seeded(3);
-    let demos = rcal::data::Demonstrations::new(
-        rcal::data::sample_trajectories(&mdp, &expert, 5, 50, 0, &mut rng),
-        vec![],
-    )?;
-    for (name, ensemble) in [
-        (
-            "nearest centroid",
-            rcal::boosting::Booster::new(NearestCentroid).fit(&task, &demos, &mut rcal::rng::seeded(0))?,
-        ),
-        (
-            "classification tree",
-            rcal::boosting::Booster::new(rcal::learners::ClassificationTree::default())
-                .fit(&task, &demos, &mut rcal::rng::seeded(0))?,
-        ),
-    ] {
-        let model = rcal::algorithms::FittedModel::new(
-            "rcal",
-            serde_json::json!({"learner": name}),
-            &task,
-            Box::new(ensemble),
-        );
-        let t = evaluator.criterion(model.policy(&task)?.actions())?;
-        println!("RCAL boosting the {name}: T = {t:.3}");
-    }
-    Ok(())
+/// `rcal` with `nearest-centroid` among the weak learners, e.g.
+/// `cargo run --release --example custom_learner -- experiment highway --set learner=nearest-centroid --he 20,50`.
+fn main() -> ExitCode {
+    let mut registry = Registry::builtin();
+    registry.learner::<NearestCentroid>("nearest-centroid");
+    rcal::cli::main(registry)
 }

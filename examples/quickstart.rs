@@ -47,9 +47,10 @@ fn main() -> rcal::Result<()> {
         ("boosted", json!({})),
     ] {
         let overrides: Map<_, _> = overrides.as_object().cloned().unwrap_or_default();
-        let model = registry
-            .build(name, &overrides)?
-            .fit(&task, &demos, &mut rcal::rng::seeded(0))?;
+        let model =
+            registry
+                .build(name, &overrides)?
+                .fit(&task, &demos, &mut rcal::rng::seeded(0))?;
         let t = evaluator.criterion(model.policy(&task)?.actions())?;
         println!("by name {name:8} T = {t:.4}");
     }

@@ -9,7 +9,10 @@
 //!
 //! | module | what it holds |
 //! |---|---|
-//! | [`algorithms`] | the [`Apprentice`](algorithms::Apprentice) trait every algorithm implements, fitted models |
+//! | [`registry`] | the open [`Registry`](registry::Registry): apprentices, weak learners, margins, regularisers by name, built-ins and yours |
+//! | [`algorithms`] | the registry-driven booster [`Rcal`](algorithms::Rcal) and the classification-tree baseline |
+//! | [`model`] | the [`Apprentice`](model::Apprentice) trait every algorithm implements, [`Scorer`](model::Scorer), fitted models |
+//! | [`base`] | the tie rule, the sign, file errors: the vocabulary every layer shares |
 //! | [`baselines`] | the IRL baselines (SCIRL, relative entropy), LSPI, linear and Gaussian ALD features |
 //! | [`boosting`] | the functional-gradient booster of RCAL: margins, regularisers, step sizes, observers, the fitted ensemble |
 //! | [`learners`] | the [`WeakLearner`](learners::WeakLearner) trait and the built-in weak learners |
@@ -22,6 +25,7 @@
 //! | [`experiments`] | the paper's experiments and sweeps: parallel, resumable, sharded runs; summary, table, plots |
 //! | [`rng`] | seeded, portable random streams (ChaCha) |
 //! | [`params`] | checked hyper-parameters |
+//! | `cli` | (feature `cli`) the command line as a library entry point, `rcal::cli::main(registry)` |
 //!
 //! ## References
 //! - B. Piot, M. Geist, O. Pietquin. Boosted and reward-regularized classification for
@@ -29,10 +33,14 @@
 //! - M. L. Puterman. *Markov Decision Processes: Discrete Stochastic Dynamic Programming*.
 //!   Wiley, 1994.
 
+extern crate self as rcal;
+
 pub mod algorithms;
 pub mod base;
 pub mod baselines;
 pub mod boosting;
+#[cfg(feature = "cli")]
+pub mod cli;
 pub mod data;
 pub mod env;
 pub mod error;
@@ -48,3 +56,9 @@ pub mod rng;
 pub mod solve;
 
 pub use error::{Error, Result};
+pub use ndarray;
+
+/// The README's Rust snippets, compiled and run as doctests so that they cannot rot.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

@@ -1,30 +1,440 @@
-//! Building apprentices by name.
+//! The open registry: every component and algorithm looked up by name, built-ins and yours alike.
+//!
+//! A [`Registry`] maps names to apprentices (`"rcal"`, `"boosted"`, `"tree"`, `"scirl"`, `"re"`,
+//! `"lspi"`), and, for the boosters, to weak learners, margins and regularisers. It starts with
+//! the built-ins ([`Registry::builtin`]) and user code extends it:
+//!
+//! ```
+//! # use rcal::boosting::{PointMasses, Regularizer, RegularizerContext};
+//! # #[derive(Debug, Default, serde::Serialize, serde::Deserialize)]
+//! # struct SquaredReward;
+//! # impl Regularizer for SquaredReward {
+//! #     fn value(&self, _: &RegularizerContext<'_>) -> f64 { 0.0 }
+//! #     fn subgradient(&self, _: &RegularizerContext<'_>, _: &mut PointMasses<'_>) {}
+//! # }
+//! use rcal::registry::Registry;
+//! let mut registry = Registry::builtin();
+//! registry.regularizer::<SquaredReward>("squared");
+//! let overrides = serde_json::json!({"regularizer": "squared", "lambda": 0.5});
+//! let rcal = registry.build("rcal", overrides.as_object().unwrap())?;
+//! assert_eq!(rcal.parameters()["regularizer"], "squared");
+//! # Ok::<(), rcal::Error>(())
+//! ```
+//!
+//! Everything that makes an algorithm from a name goes through a registry: [`build`], the
+//! experiments' plan and sweeps ([`Experiment::with_registry`](crate::experiments::Experiment)),
+//! and, with the `cli` feature, the whole command line (`rcal::cli::main(registry)`), so a
+//! researcher's own binary is the full `rcal` command with their components in it
+//! (`examples/custom_learner.rs`, `examples/custom_regularizer.rs`).
+//!
+//! A component's options are its type's fields: the type is deserialised (with
+//! `#[serde(default, deny_unknown_fields)]` on your type, unknown names are refused) from the
+//! override keys that name its fields, and reported back, with their values, in the
+//! apprentice's [`parameters`](Apprentice::parameters). Saved models load through typetag (each
+//! weak model type registers its own tag), so they need no registry.
 
-use crate::algorithms::{Rcal, TreeClassifier};
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use serde_json::{Map, Value};
+
+use crate::algorithms::{BoostLearner, Rcal, RcalParams, TreeClassifier, Typed, builtin};
+use crate::baselines::{LspiParams, RelativeEntropyParams, ScirlParams};
+use crate::boosting::{Margin, NoRegularizer, Regularizer, RewardSparsity, UnitMargin, ZeroMargin};
 use crate::error::{Error, Result};
+use crate::learners::WeakLearner;
 use crate::model::{Apprentice, parse_params};
+use crate::params::{ParamError, ParamGuard};
 
-/// The names [`build`] knows.
+/// Makes an apprentice from its parameter overrides, with the registry for its parts.
+pub type ApprenticeFactory =
+    Arc<dyn Fn(&Registry, &Map<String, Value>) -> Result<Box<dyn Apprentice>> + Send + Sync>;
+
+type Options = Map<String, Value>;
+type Make<T> = Arc<dyn Fn(&Options) -> Result<(Arc<T>, Options)> + Send + Sync>;
+
+/// A component registered from its type: the option names it takes and how to make it.
+struct Component<T: ?Sized> {
+    keys: Vec<String>,
+    make: Make<T>,
+}
+
+impl<T: ?Sized> Clone for Component<T> {
+    fn clone(&self) -> Self {
+        Component {
+            keys: self.keys.clone(),
+            make: self.make.clone(),
+        }
+    }
+}
+
+/// A weak learner entry: a built-in (its options are [`RcalParams`]' learner options) or a
+/// user type (its own options).
+#[derive(Clone)]
+enum LearnerEntry {
+    Builtin(fn(&RcalParams) -> Result<builtin::Made, ParamError>),
+    User(Component<dyn BoostLearner>),
+}
+
+/// Names to apprentices, weak learners, margins and regularisers; see the [module docs](self).
+#[derive(Clone)]
+pub struct Registry {
+    apprentices: BTreeMap<String, ApprenticeFactory>,
+    learners: BTreeMap<String, LearnerEntry>,
+    margins: BTreeMap<String, Component<dyn Margin>>,
+    regularizers: BTreeMap<String, Component<dyn Regularizer>>,
+}
+
+impl std::fmt::Debug for Registry {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Registry")
+            .field("apprentices", &self.apprentices.keys().collect::<Vec<_>>())
+            .field("learners", &self.learners.keys().collect::<Vec<_>>())
+            .field("margins", &self.margins.keys().collect::<Vec<_>>())
+            .field(
+                "regularizers",
+                &self.regularizers.keys().collect::<Vec<_>>(),
+            )
+            .finish()
+    }
+}
+
+impl Default for Registry {
+    fn default() -> Self {
+        Registry::builtin()
+    }
+}
+
+/// The option names of a component type: the fields of its default, serialised.
+fn keys_of<T: Serialize + Default>() -> Vec<String> {
+    match serde_json::to_value(T::default()) {
+        Ok(Value::Object(m)) => m.keys().cloned().collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// A component of type `T` from the options it claims.
+fn make_component<T: Serialize + DeserializeOwned>(
+    kind: &str,
+    name: &str,
+    opts: &Options,
+) -> Result<(T, Options)> {
+    // a component without options (a unit struct) reads from `null`
+    let parsed = serde_json::from_value::<T>(Value::Object(opts.clone())).or_else(|e| {
+        if opts.is_empty() {
+            serde_json::from_value::<T>(Value::Null).map_err(|_| e)
+        } else {
+            Err(e)
+        }
+    });
+    let t = parsed.map_err(|source| Error::Json {
+        context: format!("options of {kind} `{name}`"),
+        source,
+    })?;
+    let reported = match serde_json::to_value(&t) {
+        Ok(Value::Object(m)) => m,
+        _ => Map::new(),
+    };
+    Ok((t, reported))
+}
+
+impl Registry {
+    /// An empty registry (no apprentice, no component).
+    pub fn empty() -> Self {
+        Registry {
+            apprentices: BTreeMap::new(),
+            learners: BTreeMap::new(),
+            margins: BTreeMap::new(),
+            regularizers: BTreeMap::new(),
+        }
+    }
+
+    /// The built-ins: apprentices `rcal`, `boosted`, `tree`, `scirl`, `re`, `lspi`; learners
+    /// `tree`, `stump`, `regression-tree`, `linear`, `tabular`; margins `unit`, `zero`;
+    /// regularisers `reward-sparsity`, `none`.
+    pub fn builtin() -> Self {
+        let mut r = Registry::empty();
+        r.apprentice("rcal", |reg, o| Ok(Box::new(reg.rcal("rcal", o)?)));
+        r.apprentice("boosted", |reg, o| Ok(Box::new(reg.rcal("boosted", o)?)));
+        r.apprentice("tree", |_, o| {
+            Ok(Box::new(TreeClassifier::from_overrides(o)?))
+        });
+        r.apprentice("scirl", |_, o| {
+            Ok(Box::new(parse_params::<ScirlParams>("scirl", o)?))
+        });
+        r.apprentice("re", |_, o| {
+            Ok(Box::new(parse_params::<RelativeEntropyParams>("re", o)?))
+        });
+        r.apprentice("lspi", |_, o| {
+            Ok(Box::new(parse_params::<LspiParams>("lspi", o)?))
+        });
+        for (name, f) in [
+            ("tree", builtin::tree as fn(&RcalParams) -> _),
+            ("stump", builtin::stump),
+            ("regression-tree", builtin::regression_tree),
+            ("linear", builtin::linear),
+            ("tabular", builtin::tabular),
+        ] {
+            r.learners.insert(name.into(), LearnerEntry::Builtin(f));
+        }
+        r.margin::<UnitMargin>("unit");
+        r.margin::<ZeroMargin>("zero");
+        r.regularizer::<RewardSparsity>("reward-sparsity");
+        r.regularizer::<NoRegularizer>("none");
+        r
+    }
+
+    /// Register (or replace) the apprentice `name`, made by `factory` from its overrides.
+    pub fn apprentice(
+        &mut self,
+        name: &str,
+        factory: impl Fn(&Registry, &Map<String, Value>) -> Result<Box<dyn Apprentice>>
+        + Send
+        + Sync
+        + 'static,
+    ) -> &mut Self {
+        self.apprentices.insert(name.into(), Arc::new(factory));
+        self
+    }
+
+    /// Register (or replace) the weak learner `name` of the boosters (`rcal`, `boosted`): type
+    /// `L`, whose fields are its options (set by name like any parameter, reported in the
+    /// apprentice's parameters).
+    pub fn learner<L>(&mut self, name: &str) -> &mut Self
+    where
+        L: WeakLearner + Clone + Serialize + DeserializeOwned + Default + 'static,
+    {
+        let owned = name.to_string();
+        let make: Make<dyn BoostLearner> = Arc::new(move |opts| {
+            let (l, reported) = make_component::<L>("learner", &owned, opts)?;
+            Ok((Arc::new(Typed(l)) as Arc<dyn BoostLearner>, reported))
+        });
+        self.learners.insert(
+            name.into(),
+            LearnerEntry::User(Component {
+                keys: keys_of::<L>(),
+                make,
+            }),
+        );
+        self
+    }
+
+    /// Register (or replace) the margin `name` (type `M`, its fields its options).
+    pub fn margin<M>(&mut self, name: &str) -> &mut Self
+    where
+        M: Margin + Serialize + DeserializeOwned + Default + 'static,
+    {
+        let owned = name.to_string();
+        let make: Make<dyn Margin> = Arc::new(move |opts| {
+            let (m, reported) = make_component::<M>("margin", &owned, opts)?;
+            Ok((Arc::new(m) as Arc<dyn Margin>, reported))
+        });
+        self.margins.insert(
+            name.into(),
+            Component {
+                keys: keys_of::<M>(),
+                make,
+            },
+        );
+        self
+    }
+
+    /// Register (or replace) the regulariser `name` (type `R`, its fields its options).
+    pub fn regularizer<R>(&mut self, name: &str) -> &mut Self
+    where
+        R: Regularizer + Serialize + DeserializeOwned + Default + 'static,
+    {
+        let owned = name.to_string();
+        let make: Make<dyn Regularizer> = Arc::new(move |opts| {
+            let (m, reported) = make_component::<R>("regularizer", &owned, opts)?;
+            Ok((Arc::new(m) as Arc<dyn Regularizer>, reported))
+        });
+        self.regularizers.insert(
+            name.into(),
+            Component {
+                keys: keys_of::<R>(),
+                make,
+            },
+        );
+        self
+    }
+
+    /// The apprentices' names, sorted.
+    pub fn apprentices(&self) -> Vec<&str> {
+        self.apprentices.keys().map(String::as_str).collect()
+    }
+
+    /// The weak learners' names, sorted.
+    pub fn learners(&self) -> Vec<&str> {
+        self.learners.keys().map(String::as_str).collect()
+    }
+
+    /// The margins' names, sorted.
+    pub fn margins(&self) -> Vec<&str> {
+        self.margins.keys().map(String::as_str).collect()
+    }
+
+    /// The regularisers' names, sorted.
+    pub fn regularizers(&self) -> Vec<&str> {
+        self.regularizers.keys().map(String::as_str).collect()
+    }
+
+    /// Make the apprentice `name` with its default parameters, overridden by `overrides` (a
+    /// flat JSON object of parameter names to values; an unknown name or a bad value is an
+    /// error naming it).
+    pub fn build(&self, name: &str, overrides: &Map<String, Value>) -> Result<Box<dyn Apprentice>> {
+        match self.apprentices.get(name) {
+            Some(f) => f(self, overrides),
+            None => Err(Error::Other(format!(
+                "unknown algorithm `{name}` (known: {})",
+                self.apprentices().join(", ")
+            ))),
+        }
+    }
+
+    /// The booster `name` (`"rcal"`, or `"boosted"`, which refuses a non-zero `lambda`) from
+    /// `overrides` of [`RcalParams`] and of its parts' options.
+    pub fn rcal(&self, name: &str, overrides: &Map<String, Value>) -> Result<Rcal> {
+        let own = keys_of::<RcalParams>();
+        let (mine, rest): (Map<_, _>, Map<_, _>) = overrides
+            .iter()
+            .map(|(k, v)| (k.clone(), v.clone()))
+            .partition(|(k, _)| own.contains(k));
+        let mut params: RcalParams = parse_params(name, &mine)?;
+        if name == "boosted" {
+            if mine.contains_key("lambda") && params.lambda != 0.0 {
+                return Err(ParamError::new(
+                    "lambda",
+                    params.lambda,
+                    "boosted classification is RCAL with lambda = 0 (use the `rcal` algorithm to set lambda)",
+                )
+                .into());
+            }
+            params.lambda = 0.0;
+        }
+        let unknown = |kind: &str, value: &str, known: Vec<&str>| -> Error {
+            ParamError::new(
+                kind,
+                format!("\"{value}\""),
+                format!("unknown {kind} (known: {})", known.join(", ")),
+            )
+            .into()
+        };
+        let margin = self
+            .margins
+            .get(&params.margin)
+            .ok_or_else(|| unknown("margin", &params.margin, self.margins()))?;
+        let regularizer = self
+            .regularizers
+            .get(&params.regularizer)
+            .ok_or_else(|| unknown("regularizer", &params.regularizer, self.regularizers()))?;
+        let learner = self
+            .learners
+            .get(&params.learner)
+            .ok_or_else(|| unknown("learner", &params.learner, self.learners()))?;
+        // route the other keys to the part that has them
+        let learner_keys: &[String] = match learner {
+            LearnerEntry::Builtin(_) => &[],
+            LearnerEntry::User(c) => &c.keys,
+        };
+        let (mut lo, mut mo, mut ro) = (Map::new(), Map::new(), Map::new());
+        for (k, v) in rest {
+            let mut claimed = false;
+            for (keys, opts) in [
+                (learner_keys, &mut lo),
+                (&margin.keys[..], &mut mo),
+                (&regularizer.keys[..], &mut ro),
+            ] {
+                if keys.contains(&k) {
+                    opts.insert(k.clone(), v.clone());
+                    claimed = true;
+                }
+            }
+            if !claimed {
+                return Err(Error::Other(format!(
+                    "algorithm `{name}`: parameter `{k}`: unknown field `{k}` (not a parameter of \
+                     `{name}`, of learner `{}`, margin `{}` or regularizer `{}`)",
+                    params.learner, params.margin, params.regularizer
+                )));
+            }
+        }
+        params.check()?;
+        let (learner, resolved, learner_options) = match learner {
+            LearnerEntry::Builtin(f) => {
+                let (l, resolved) = f(&params)?;
+                (l, resolved, Map::new())
+            }
+            LearnerEntry::User(c) => {
+                crate::algorithms::no_builtin_options(&params)?;
+                let (l, reported) = (c.make)(&lo)?;
+                (l, params.clone(), reported)
+            }
+        };
+        let (margin, margin_options) = (margin.make)(&mo)?;
+        let (regularizer, regularizer_options) = (regularizer.make)(&ro)?;
+        let mut reported = match serde_json::to_value(&resolved) {
+            Ok(Value::Object(m)) => m,
+            _ => Map::new(),
+        };
+        for opts in [learner_options, margin_options, regularizer_options] {
+            reported.extend(opts);
+        }
+        Ok(Rcal::from_parts(
+            name,
+            resolved,
+            learner,
+            margin,
+            regularizer,
+            Value::Object(reported),
+        ))
+    }
+}
+
+/// The names [`build`] knows (the built-in apprentices).
 pub const ALGORITHMS: &[&str] = &["rcal", "boosted", "tree", "scirl", "re", "lspi"];
 
-/// Make the algorithm `name` with its default parameters, overridden by `overrides` (a flat JSON
-/// object of parameter names to values; an unknown name or a bad value is an error).
-pub fn build(
-    name: &str,
-    overrides: &serde_json::Map<String, serde_json::Value>,
-) -> Result<Box<dyn Apprentice>> {
-    use crate::baselines::{LspiParams, RelativeEntropyParams, ScirlParams};
-    match name {
-        "rcal" | "boosted" => Ok(Box::new(Rcal::from_overrides(name, overrides)?)),
-        "tree" => Ok(Box::new(TreeClassifier::from_overrides(overrides)?)),
-        "scirl" => Ok(Box::new(parse_params::<ScirlParams>(name, overrides)?)),
-        "re" => Ok(Box::new(parse_params::<RelativeEntropyParams>(
-            name, overrides,
-        )?)),
-        "lspi" => Ok(Box::new(parse_params::<LspiParams>(name, overrides)?)),
-        _ => Err(Error::Other(format!(
-            "unknown algorithm `{name}` (known: {})",
-            ALGORITHMS.join(", ")
-        ))),
+/// [`Registry::build`] on the built-ins ([`Registry::builtin`]).
+pub fn build(name: &str, overrides: &Map<String, Value>) -> Result<Box<dyn Apprentice>> {
+    Registry::builtin().build(name, overrides)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn the_builtin_names_are_the_documented_ones() {
+        let r = Registry::builtin();
+        let mut names = ALGORITHMS.to_vec();
+        names.sort();
+        assert_eq!(r.apprentices(), names);
+        assert_eq!(
+            r.learners(),
+            ["linear", "regression-tree", "stump", "tabular", "tree"]
+        );
+        assert_eq!(r.margins(), ["unit", "zero"]);
+        assert_eq!(r.regularizers(), ["none", "reward-sparsity"]);
+    }
+
+    #[test]
+    fn unknown_parts_are_refused_with_the_known_names() {
+        let e = build("rcal", json!({"learner": "forest"}).as_object().unwrap())
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "invalid parameter `learner` = \"forest\": unknown learner (known: linear, \
+             regression-tree, stump, tabular, tree)"
+        );
+        let e = build("rcal", json!({"regularizer": "l2"}).as_object().unwrap())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("unknown regularizer (known: none, reward-sparsity)"),
+            "{e}"
+        );
     }
 }

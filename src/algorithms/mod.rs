@@ -8,7 +8,7 @@
 mod rcal;
 mod tree;
 
-pub use rcal::{AnyLearner, LearnerKind, Rcal, RcalParams};
+pub use rcal::{BoostLearner, Parts, Rcal, RcalParams, Typed, builtin, no_builtin_options};
 pub use tree::{TreeClassifier, TreeParams};
 
 pub use crate::mdp::Task;

@@ -15,63 +15,21 @@
 use rand::RngCore;
 use serde::{Deserialize, Serialize};
 
-use crate::boosting::{BoostParams, Booster, MarginKind, Observer, PowerDecay, RegularizerKind};
+use std::fmt::Debug;
+use std::sync::Arc;
+
+use crate::boosting::{
+    BoostError, BoostParams, Booster, Ensemble, Margin, Observer, PowerDecay, Regularizer, StepSize,
+};
 use crate::data::Demonstrations;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::learners::{
     ClassificationTree, Criterion, LinearLeastSquares, RegressionTree, Stump, TabularLearner,
     WeakLearner,
 };
 use crate::mdp::Task;
-use crate::model::{Apprentice, FittedModel, parse_params};
+use crate::model::{Apprentice, FittedModel};
 use crate::params::{ParamError, ParamGuard};
-
-/// The weak learner of a configuration-driven booster, by name.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum LearnerKind {
-    /// [`ClassificationTree`]: the paper's weighted CART classification tree (the default).
-    #[default]
-    Tree,
-    /// [`Stump`]: a depth-1 tree (a classifier, or a regressor with `criterion = squared_error`).
-    Stump,
-    /// [`RegressionTree`]: a weighted CART regression tree.
-    RegressionTree,
-    /// [`LinearLeastSquares`]: ridge least squares, one linear function of the state per action.
-    Linear,
-    /// [`TabularLearner`] (regressor): one value per `(state, action)`, the exact projection, so
-    /// plain subgradient descent on a table of `q`; for small tabular MDPs whose features
-    /// identify states.
-    Tabular,
-}
-
-impl LearnerKind {
-    /// The name, as parameters and the command line spell it.
-    pub fn name(self) -> &'static str {
-        match self {
-            LearnerKind::Tree => "tree",
-            LearnerKind::Stump => "stump",
-            LearnerKind::RegressionTree => "regression-tree",
-            LearnerKind::Linear => "linear",
-            LearnerKind::Tabular => "tabular",
-        }
-    }
-}
-
-/// A weak learner built from [`RcalParams`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum AnyLearner {
-    /// A classification tree.
-    Tree(ClassificationTree),
-    /// A stump.
-    Stump(Stump),
-    /// A regression tree.
-    RegressionTree(RegressionTree),
-    /// The linear learner.
-    Linear(LinearLeastSquares),
-    /// The tabular learner.
-    Tabular(TabularLearner),
-}
 
 /// The parameters of [`Rcal`], flat so that each is set and swept by its name.
 ///
@@ -103,16 +61,16 @@ pub struct RcalParams {
     pub rounds: usize,
     /// The discount of the empirical rewards; `None` (default): the MDP's.
     pub gamma: Option<f64>,
-    /// The margin. Default unit.
-    pub margin: MarginKind,
-    /// The regulariser. Default reward sparsity.
-    pub regularizer: RegularizerKind,
+    /// The margin, by its registry name. Default `"unit"`.
+    pub margin: String,
+    /// The regulariser, by its registry name. Default `"reward-sparsity"`.
+    pub regularizer: String,
     /// The first step `xi_0`. Default 1.
     pub step_scale: f64,
     /// The decay exponent of the steps. Default 1 (`xi_i = 1/(i+1)`).
     pub step_exponent: f64,
-    /// The weak learner. Default the classification tree.
-    pub learner: LearnerKind,
+    /// The weak learner, by its registry name. Default `"tree"`, the classification tree.
+    pub learner: String,
     /// Trees: the maximum depth (`None`: no cap).
     pub max_depth: Option<usize>,
     /// Trees: the fewest rows a node needs to be split (`None`: the learner's default, 10).
@@ -133,11 +91,11 @@ impl Default for RcalParams {
             lambda: b.lambda,
             rounds: b.rounds,
             gamma: b.gamma,
-            margin: MarginKind::default(),
-            regularizer: RegularizerKind::default(),
+            margin: "unit".into(),
+            regularizer: "reward-sparsity".into(),
             step_scale: s.scale,
             step_exponent: s.exponent,
-            learner: LearnerKind::default(),
+            learner: "tree".into(),
             max_depth: None,
             min_samples_split: None,
             min_samples_leaf: None,
@@ -157,189 +115,246 @@ impl RcalParams {
     }
 }
 
-impl RcalParams {
-    /// The weak learner these parameters choose, with their options; errors on an option the
-    /// learner does not have, or an invalid value.
-    pub fn weak_learner(&self) -> Result<AnyLearner, ParamError> {
-        let kind = self.learner;
-        let refuse = |name: &str, value: String| {
-            Err(ParamError::new(
-                name,
-                value,
-                format!("does not apply to learner `{}`", kind.name()),
-            ))
-        };
-        let learner = match kind {
-            LearnerKind::Tree => {
-                let mut t = ClassificationTree::default().with_max_depth(self.max_depth);
-                if let Some(n) = self.min_samples_split {
-                    t = t.with_min_samples_split(n);
-                }
-                if let Some(n) = self.min_samples_leaf {
-                    t = t.with_min_samples_leaf(n);
-                }
-                if let Some(c) = self.criterion {
-                    t = t.with_criterion(c);
-                }
-                t.check()?;
-                AnyLearner::Tree(t)
-            }
-            LearnerKind::RegressionTree => {
-                let mut t = RegressionTree::default().with_max_depth(self.max_depth);
-                if let Some(n) = self.min_samples_split {
-                    t = t.with_min_samples_split(n);
-                }
-                if let Some(n) = self.min_samples_leaf {
-                    t = t.with_min_samples_leaf(n);
-                }
-                if let Some(c) = self.criterion.filter(|&c| c != Criterion::SquaredError) {
-                    return Err(ParamError::new(
-                        "criterion",
-                        c,
-                        "the regression tree splits by squared error only",
-                    ));
-                }
-                t.check()?;
-                AnyLearner::RegressionTree(t)
-            }
-            LearnerKind::Stump => {
-                if let Some(d) = self.max_depth {
-                    return refuse("max_depth", d.to_string());
-                }
-                if let Some(n) = self.min_samples_split {
-                    return refuse("min_samples_split", n.to_string());
-                }
-                let mut t = Stump::default();
-                if let Some(n) = self.min_samples_leaf {
-                    t = t.with_min_samples_leaf(n);
-                }
-                if let Some(c) = self.criterion {
-                    t = t.with_criterion(c);
-                }
-                t.check()?;
-                AnyLearner::Stump(t)
-            }
-            LearnerKind::Linear | LearnerKind::Tabular => {
-                if let Some(d) = self.max_depth {
-                    return refuse("max_depth", d.to_string());
-                }
-                if let Some(n) = self.min_samples_split {
-                    return refuse("min_samples_split", n.to_string());
-                }
-                if let Some(n) = self.min_samples_leaf {
-                    return refuse("min_samples_leaf", n.to_string());
-                }
-                if let Some(c) = self.criterion {
-                    return refuse("criterion", c.to_string());
-                }
-                if kind == LearnerKind::Tabular {
-                    AnyLearner::Tabular(TabularLearner::regressor())
-                } else {
-                    let mut t = LinearLeastSquares::default();
-                    if let Some(r) = self.ridge {
-                        t = t.with_ridge(r);
-                    }
-                    t.check()?;
-                    return Ok(AnyLearner::Linear(t));
-                }
-            }
-        };
-        if let Some(r) = self.ridge {
-            return refuse("ridge", r.to_string());
+/// The built-in learners' options of [`RcalParams`] (`max_depth`, `min_samples_split`,
+/// `min_samples_leaf`, `criterion`, `ridge`): `Ok(())` when none is set, else the first one set,
+/// refused for `learner`.
+pub fn no_builtin_options(p: &RcalParams) -> Result<(), ParamError> {
+    let refuse = |name: &str, value: String| {
+        Err(ParamError::new(
+            name,
+            value,
+            format!("does not apply to learner `{}`", p.learner),
+        ))
+    };
+    if let Some(d) = p.max_depth {
+        return refuse("max_depth", d.to_string());
+    }
+    if let Some(n) = p.min_samples_split {
+        return refuse("min_samples_split", n.to_string());
+    }
+    if let Some(n) = p.min_samples_leaf {
+        return refuse("min_samples_leaf", n.to_string());
+    }
+    if let Some(c) = p.criterion {
+        return refuse("criterion", c.to_string());
+    }
+    if let Some(r) = p.ridge {
+        return refuse("ridge", r.to_string());
+    }
+    Ok(())
+}
+
+/// The built-in weak learners, each as a function of [`RcalParams`] that makes the learner from
+/// its options (refusing an option it does not have) and returns the parameters with the
+/// options it uses filled in. The [`Registry`](crate::registry::Registry) names them.
+pub mod builtin {
+    use super::*;
+
+    /// What a built-in learner entry makes.
+    pub type Made = (Arc<dyn BoostLearner>, RcalParams);
+
+    fn refuse_ridge(p: &RcalParams) -> Result<(), ParamError> {
+        match p.ridge {
+            Some(r) => Err(ParamError::new(
+                "ridge",
+                r,
+                format!("does not apply to learner `{}`", p.learner),
+            )),
+            None => Ok(()),
         }
-        Ok(learner)
     }
 
-    /// These parameters with every learner option the chosen learner has set to the value it
-    /// uses (what [`Apprentice::parameters`] reports).
-    pub fn resolved(&self) -> Result<RcalParams, ParamError> {
-        let mut p = self.clone();
-        match self.weak_learner()? {
-            AnyLearner::Tree(t) => {
-                p.max_depth = t.max_depth;
-                p.min_samples_split = Some(t.min_samples_split);
-                p.min_samples_leaf = Some(t.min_samples_leaf);
-                p.criterion = Some(t.criterion);
-            }
-            AnyLearner::RegressionTree(t) => {
-                p.max_depth = t.growth.max_depth;
-                p.min_samples_split = Some(t.growth.min_samples_split);
-                p.min_samples_leaf = Some(t.growth.min_samples_leaf);
-                p.criterion = Some(Criterion::SquaredError);
-            }
-            AnyLearner::Stump(t) => {
-                p.min_samples_leaf = Some(t.min_samples_leaf);
-                p.criterion = Some(t.criterion);
-            }
-            AnyLearner::Linear(t) => p.ridge = Some(t.ridge),
-            AnyLearner::Tabular(_) => {}
+    /// [`ClassificationTree`]: the paper's weighted CART classification tree.
+    pub fn tree(p: &RcalParams) -> Result<Made, ParamError> {
+        let mut t = ClassificationTree::default().with_max_depth(p.max_depth);
+        if let Some(n) = p.min_samples_split {
+            t = t.with_min_samples_split(n);
         }
-        Ok(p)
+        if let Some(n) = p.min_samples_leaf {
+            t = t.with_min_samples_leaf(n);
+        }
+        if let Some(c) = p.criterion {
+            t = t.with_criterion(c);
+        }
+        t.check()?;
+        refuse_ridge(p)?;
+        let mut r = p.clone();
+        r.max_depth = t.max_depth;
+        r.min_samples_split = Some(t.min_samples_split);
+        r.min_samples_leaf = Some(t.min_samples_leaf);
+        r.criterion = Some(t.criterion);
+        Ok((Arc::new(Typed(t)), r))
+    }
+
+    /// [`RegressionTree`]: a weighted CART regression tree.
+    pub fn regression_tree(p: &RcalParams) -> Result<Made, ParamError> {
+        let mut t = RegressionTree::default().with_max_depth(p.max_depth);
+        if let Some(n) = p.min_samples_split {
+            t = t.with_min_samples_split(n);
+        }
+        if let Some(n) = p.min_samples_leaf {
+            t = t.with_min_samples_leaf(n);
+        }
+        if let Some(c) = p.criterion.filter(|&c| c != Criterion::SquaredError) {
+            return Err(ParamError::new(
+                "criterion",
+                c,
+                "the regression tree splits by squared error only",
+            ));
+        }
+        t.check()?;
+        refuse_ridge(p)?;
+        let mut r = p.clone();
+        r.max_depth = t.growth.max_depth;
+        r.min_samples_split = Some(t.growth.min_samples_split);
+        r.min_samples_leaf = Some(t.growth.min_samples_leaf);
+        r.criterion = Some(Criterion::SquaredError);
+        Ok((Arc::new(Typed(t)), r))
+    }
+
+    /// [`Stump`]: a depth-1 tree (a regressor with `criterion = squared_error`).
+    pub fn stump(p: &RcalParams) -> Result<Made, ParamError> {
+        let only = RcalParams {
+            min_samples_leaf: None,
+            criterion: None,
+            ..p.clone()
+        };
+        no_builtin_options(&only)?;
+        let mut t = Stump::default();
+        if let Some(n) = p.min_samples_leaf {
+            t = t.with_min_samples_leaf(n);
+        }
+        if let Some(c) = p.criterion {
+            t = t.with_criterion(c);
+        }
+        t.check()?;
+        let mut r = p.clone();
+        r.min_samples_leaf = Some(t.min_samples_leaf);
+        r.criterion = Some(t.criterion);
+        Ok((Arc::new(Typed(t)), r))
+    }
+
+    /// [`LinearLeastSquares`]: ridge least squares, one linear function of the state per action.
+    pub fn linear(p: &RcalParams) -> Result<Made, ParamError> {
+        no_builtin_options(&RcalParams {
+            ridge: None,
+            ..p.clone()
+        })?;
+        let mut t = LinearLeastSquares::default();
+        if let Some(r) = p.ridge {
+            t = t.with_ridge(r);
+        }
+        t.check()?;
+        let mut r = p.clone();
+        r.ridge = Some(t.ridge);
+        Ok((Arc::new(Typed(t)), r))
+    }
+
+    /// [`TabularLearner`] (regressor): one value per `(state, action)`, the exact projection.
+    pub fn tabular(p: &RcalParams) -> Result<Made, ParamError> {
+        no_builtin_options(p)?;
+        Ok((Arc::new(Typed(TabularLearner::regressor())), p.clone()))
     }
 }
 
 impl ParamGuard for RcalParams {
+    /// The booster's numbers (`lambda`, `rounds`, `gamma`, the steps); the learner's options
+    /// are checked when the registry makes the learner.
     fn check(&self) -> Result<(), ParamError> {
         self.boost_params().check()?;
         crate::params::positive("step_scale", self.step_scale)?;
-        crate::params::non_negative("step_exponent", self.step_exponent)?;
-        self.weak_learner().map(|_| ())
+        crate::params::non_negative("step_exponent", self.step_exponent)
     }
 }
 
-/// RCAL (or boosted classification): the booster as an [`Apprentice`].
+/// The parts of a booster other than its learner, type-erased (what [`BoostLearner::boost`]
+/// runs the typed [`Booster`] with).
+#[derive(Debug, Clone, Copy)]
+pub struct Parts<'a> {
+    /// The margin.
+    pub margin: &'a dyn Margin,
+    /// The regulariser.
+    pub regularizer: &'a dyn Regularizer,
+    /// The step schedule.
+    pub steps: &'a dyn StepSize,
+    /// `lambda`, `rounds`, `gamma`.
+    pub params: BoostParams,
+}
+
+/// A weak learner chosen at run time: it runs the typed [`Booster`] around itself (so the
+/// boosting loop stays monomorphic in the learner) with the other parts given as trait
+/// objects.
+pub trait BoostLearner: Send + Sync + Debug {
+    /// Boost with this learner and `parts` on `demos`.
+    fn boost(
+        &self,
+        parts: &Parts<'_>,
+        task: &Task<'_>,
+        demos: &Demonstrations,
+        rng: &mut dyn RngCore,
+        observer: &mut dyn Observer,
+    ) -> Result<Ensemble, BoostError>;
+}
+
+/// Any [`WeakLearner`] as a [`BoostLearner`].
+#[derive(Debug, Clone)]
+pub struct Typed<L>(pub L);
+
+impl<L: WeakLearner + Clone> BoostLearner for Typed<L> {
+    fn boost(
+        &self,
+        parts: &Parts<'_>,
+        task: &Task<'_>,
+        demos: &Demonstrations,
+        rng: &mut dyn RngCore,
+        observer: &mut dyn Observer,
+    ) -> Result<Ensemble, BoostError> {
+        let booster = Booster {
+            learner: self.0.clone(),
+            margin: parts.margin,
+            regularizer: parts.regularizer,
+            steps: parts.steps,
+            params: parts.params,
+        };
+        booster.fit_observed(task, demos, rng, observer)
+    }
+}
+
+/// RCAL (or boosted classification): the booster as an [`Apprentice`], its parts chosen by
+/// name through the [`Registry`](crate::registry::Registry).
 ///
 /// The run's random stream goes to the weak learner (the built-in learners draw nothing, so
 /// with them the same data give the same model).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct Rcal {
-    name: &'static str,
+    name: String,
     params: RcalParams,
+    learner: Arc<dyn BoostLearner>,
+    margin: Arc<dyn Margin>,
+    regularizer: Arc<dyn Regularizer>,
+    reported: serde_json::Value,
 }
 
 impl Rcal {
-    /// RCAL with these parameters (`name()` is `"rcal"`).
-    pub fn new(params: RcalParams) -> Self {
+    /// The apprentice `name` (`"rcal"`, `"boosted"`, ...) from its parts: the parameters, the
+    /// learner, margin and regulariser they name, and the parameters to report (the values
+    /// used, with each part's options).
+    pub fn from_parts(
+        name: impl Into<String>,
+        params: RcalParams,
+        learner: Arc<dyn BoostLearner>,
+        margin: Arc<dyn Margin>,
+        regularizer: Arc<dyn Regularizer>,
+        reported: serde_json::Value,
+    ) -> Self {
         Rcal {
-            name: "rcal",
+            name: name.into(),
             params,
+            learner,
+            margin,
+            regularizer,
+            reported,
         }
-    }
-
-    /// Boosted classification: these parameters with `lambda = 0` (`name()` is `"boosted"`).
-    pub fn boosted(params: RcalParams) -> Self {
-        Rcal {
-            name: "boosted",
-            params: RcalParams {
-                lambda: 0.0,
-                ..params
-            },
-        }
-    }
-
-    /// `"rcal"` from `overrides` of [`RcalParams`], or `"boosted"` (which refuses a non-zero
-    /// `lambda`).
-    pub fn from_overrides(
-        name: &str,
-        overrides: &serde_json::Map<String, serde_json::Value>,
-    ) -> Result<Self> {
-        let params: RcalParams = parse_params(name, overrides)?;
-        let rcal = match name {
-            "boosted" => {
-                if overrides.contains_key("lambda") && params.lambda != 0.0 {
-                    return Err(ParamError::new(
-                        "lambda",
-                        params.lambda,
-                        "boosted classification is RCAL with lambda = 0 (use the `rcal` algorithm to set lambda)",
-                    )
-                    .into());
-                }
-                Rcal::boosted(params)
-            }
-            _ => Rcal::new(params),
-        };
-        rcal.params.check()?;
-        Ok(rcal)
     }
 
     /// The parameters.
@@ -356,57 +371,34 @@ impl Rcal {
         observer: &mut dyn Observer,
     ) -> Result<FittedModel> {
         self.params.check()?;
-        let ensemble = match self.params.weak_learner()? {
-            AnyLearner::Tree(l) => self.boost(l, task, demos, rng, observer),
-            AnyLearner::Stump(l) => self.boost(l, task, demos, rng, observer),
-            AnyLearner::RegressionTree(l) => self.boost(l, task, demos, rng, observer),
-            AnyLearner::Linear(l) => self.boost(l, task, demos, rng, observer),
-            AnyLearner::Tabular(l) => self.boost(l, task, demos, rng, observer),
-        }?;
+        let p = &self.params;
+        let steps = PowerDecay {
+            scale: p.step_scale,
+            exponent: p.step_exponent,
+        };
+        let parts = Parts {
+            margin: &*self.margin,
+            regularizer: &*self.regularizer,
+            steps: &steps,
+            params: p.boost_params(),
+        };
+        let ensemble = self.learner.boost(&parts, task, demos, rng, observer)?;
         Ok(FittedModel::new(
-            self.name,
+            self.name.clone(),
             self.parameters(),
             task,
             Box::new(ensemble),
         ))
     }
-
-    fn boost<L: WeakLearner>(
-        &self,
-        learner: L,
-        task: &Task<'_>,
-        demos: &Demonstrations,
-        rng: &mut dyn RngCore,
-        observer: &mut dyn Observer,
-    ) -> Result<crate::boosting::Ensemble> {
-        let p = &self.params;
-        let booster = Booster {
-            learner,
-            margin: p.margin,
-            regularizer: p.regularizer,
-            steps: PowerDecay {
-                scale: p.step_scale,
-                exponent: p.step_exponent,
-            },
-            params: p.boost_params(),
-        };
-        booster
-            .fit_observed(task, demos, rng, observer)
-            .map_err(Error::from)
-    }
 }
 
 impl Apprentice for Rcal {
     fn name(&self) -> &str {
-        self.name
+        &self.name
     }
 
     fn parameters(&self) -> serde_json::Value {
-        let p = self
-            .params
-            .resolved()
-            .unwrap_or_else(|_| self.params.clone());
-        serde_json::to_value(&p).expect("parameters serialise")
+        self.reported.clone()
     }
 
     fn fit(
@@ -512,7 +504,7 @@ mod tests {
         );
         let e = err("nope", json!({}));
         assert!(
-            e.starts_with("unknown algorithm `nope` (known: rcal, boosted"),
+            e.starts_with("unknown algorithm `nope` (known: boosted, lspi, rcal"),
             "{e}"
         );
         let e = err("rcal", json!({"step_scale": 0.0}));
@@ -637,8 +629,12 @@ mod tests {
             .with_min_samples_split(2)
             .fit(&rows, &mut crate::rng::seeded(0))
             .unwrap();
-        let linear = LinearLeastSquares::default().fit(&rows, &mut crate::rng::seeded(0)).unwrap();
-        let table = TabularLearner::regressor().fit(&rows, &mut crate::rng::seeded(0)).unwrap();
+        let linear = LinearLeastSquares::default()
+            .fit(&rows, &mut crate::rng::seeded(0))
+            .unwrap();
+        let table = TabularLearner::regressor()
+            .fit(&rows, &mut crate::rng::seeded(0))
+            .unwrap();
         // q(s, a) = -(1 k_tree + 0.5 k_linear + 0.25 k_table)
         let expected: Vec<f64> = (0..10)
             .map(|p| {

@@ -46,25 +46,11 @@ impl Margin for ZeroMargin {
     }
 }
 
-/// A built-in margin chosen by name (`"unit"`, `"zero"`), for parameters read from JSON or the
-/// command line.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum MarginKind {
-    /// [`UnitMargin`] (the default).
-    #[default]
-    Unit,
-    /// [`ZeroMargin`].
-    Zero,
-}
-
-impl Margin for MarginKind {
+/// A margin behind a reference (a `&dyn Margin` chosen at run time) is a margin.
+impl<M: Margin + ?Sized> Margin for &M {
     #[inline]
     fn margin(&self, state: usize, expert_action: usize, action: usize) -> f64 {
-        match self {
-            MarginKind::Unit => UnitMargin.margin(state, expert_action, action),
-            MarginKind::Zero => ZeroMargin.margin(state, expert_action, action),
-        }
+        (**self).margin(state, expert_action, action)
     }
 }
 
@@ -77,9 +63,7 @@ mod tests {
         assert_eq!(UnitMargin.margin(3, 1, 1), 0.0);
         assert_eq!(UnitMargin.margin(3, 1, 0), 1.0);
         assert_eq!(ZeroMargin.margin(3, 1, 0), 0.0);
-        assert_eq!(MarginKind::Unit.margin(0, 2, 4), 1.0);
-        assert_eq!(MarginKind::Zero.margin(0, 2, 4), 0.0);
-        let k: MarginKind = serde_json::from_str("\"zero\"").unwrap();
-        assert_eq!(k, MarginKind::Zero);
+        let dynamic: &dyn Margin = &ZeroMargin;
+        assert_eq!((&dynamic).margin(0, 2, 4), 0.0);
     }
 }

@@ -64,12 +64,12 @@ mod regularizer;
 mod steps;
 
 pub use ensemble::Ensemble;
-pub use margin::{Margin, MarginKind, UnitMargin, ZeroMargin};
+pub use margin::{Margin, UnitMargin, ZeroMargin};
 pub use objective::{
     CANCELLATION_TOLERANCE, DataPoints, Objective, PointMasses, PointScores, RegularizerContext,
     Stats, Subgradient,
 };
-pub use regularizer::{NoRegularizer, Regularizer, RegularizerKind, RewardSparsity, sign};
+pub use regularizer::{NoRegularizer, Regularizer, RewardSparsity, sign};
 pub use steps::{Constant, Harmonic, PowerDecay, StepSize};
 
 use ndarray::ArrayView2;

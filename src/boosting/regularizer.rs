@@ -67,29 +67,12 @@ impl Regularizer for NoRegularizer {
     fn subgradient(&self, _ctx: &RegularizerContext<'_>, _masses: &mut PointMasses<'_>) {}
 }
 
-/// A built-in regulariser chosen by name (`"reward-sparsity"`, `"none"`), for parameters read
-/// from JSON or the command line.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum RegularizerKind {
-    /// [`RewardSparsity`] (the default).
-    #[default]
-    RewardSparsity,
-    /// [`NoRegularizer`].
-    None,
-}
-
-impl Regularizer for RegularizerKind {
+/// A regulariser behind a reference (a `&dyn Regularizer` chosen at run time) is a regulariser.
+impl<R: Regularizer + ?Sized> Regularizer for &R {
     fn value(&self, ctx: &RegularizerContext<'_>) -> f64 {
-        match self {
-            RegularizerKind::RewardSparsity => RewardSparsity.value(ctx),
-            RegularizerKind::None => NoRegularizer.value(ctx),
-        }
+        (**self).value(ctx)
     }
     fn subgradient(&self, ctx: &RegularizerContext<'_>, masses: &mut PointMasses<'_>) {
-        match self {
-            RegularizerKind::RewardSparsity => RewardSparsity.subgradient(ctx, masses),
-            RegularizerKind::None => NoRegularizer.subgradient(ctx, masses),
-        }
+        (**self).subgradient(ctx, masses)
     }
 }

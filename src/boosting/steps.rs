@@ -20,6 +20,14 @@ pub trait StepSize: Send + Sync + Debug {
     fn step(&self, round: usize) -> f64;
 }
 
+/// A schedule behind a reference (a `&dyn StepSize` chosen at run time) is a schedule.
+impl<S: StepSize + ?Sized> StepSize for &S {
+    #[inline]
+    fn step(&self, round: usize) -> f64 {
+        (**self).step(round)
+    }
+}
+
 /// `xi_i = 1 / (i + 1)`: the paper's schedule and the default.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Harmonic;

@@ -143,7 +143,7 @@ fn subgradient_matches_finite_differences() {
         })
         .collect();
     let demos = Demonstrations::new(expert, extra).unwrap();
-    for (lambda, margin) in [(0.7, MarginKind::Unit), (2.0, MarginKind::Zero)] {
+    for (lambda, margin) in [(0.7, &UnitMargin as &dyn Margin), (2.0, &ZeroMargin)] {
         let obj = Objective::new(&task, &demos, &margin, &RewardSparsity, lambda, 0.9).unwrap();
         let n = obj.points().len() * 3;
         for trial in 0..5 {
@@ -185,7 +185,11 @@ impl WeakLearner for Recorder {
     fn is_classifier(&self) -> bool {
         self.inner.classifier
     }
-    fn fit(&self, rows: &Rows<'_>, rng: &mut dyn rand::RngCore) -> Result<TabularModel, LearnerError> {
+    fn fit(
+        &self,
+        rows: &Rows<'_>,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<TabularModel, LearnerError> {
         let r = (0..rows.len())
             .map(|i| {
                 (
@@ -224,7 +228,9 @@ fn rows_carry_the_papers_weights_for_classifiers_and_regressors() {
             ..Default::default()
         })
         .rounds(1);
-        booster.fit(&task, &demos, &mut crate::rng::seeded(0)).unwrap();
+        booster
+            .fit(&task, &demos, &mut crate::rng::seeded(0))
+            .unwrap();
         let rows = booster.learner.rows.lock().unwrap()[0].clone();
         let mut got: Vec<_> = rows.iter().map(|(f, a, t, w)| (f[0], *a, *t, *w)).collect();
         got.sort_by(|x, y| x.partial_cmp(y).unwrap());
@@ -333,8 +339,10 @@ fn zero_lambda_is_boosted_classification() {
         .lambda(0.0)
         .rounds(6);
     let b = a.clone().with_regularizer(NoRegularizer);
-    let ja = serde_json::to_string(&a.fit(&task, &demos, &mut crate::rng::seeded(0)).unwrap()).unwrap();
-    let jb = serde_json::to_string(&b.fit(&task, &demos, &mut crate::rng::seeded(0)).unwrap()).unwrap();
+    let ja =
+        serde_json::to_string(&a.fit(&task, &demos, &mut crate::rng::seeded(0)).unwrap()).unwrap();
+    let jb =
+        serde_json::to_string(&b.fit(&task, &demos, &mut crate::rng::seeded(0)).unwrap()).unwrap();
     assert_eq!(ja, jb);
     // and lambda > 0 changes the model here (the reward term has mass from round 1)
     let c = a.clone().lambda(1.0);
@@ -349,11 +357,23 @@ fn bad_parameters_and_data_are_refused() {
     let (mdp, demos) = small_problem();
     let task = Task::new(&mdp);
     let b = Booster::new(TabularLearner::classifier());
-    let e = b.clone().lambda(-1.0).fit(&task, &demos, &mut crate::rng::seeded(0)).unwrap_err();
+    let e = b
+        .clone()
+        .lambda(-1.0)
+        .fit(&task, &demos, &mut crate::rng::seeded(0))
+        .unwrap_err();
     assert!(e.to_string().contains("`lambda` = -1"), "{e}");
-    let e = b.clone().rounds(0).fit(&task, &demos, &mut crate::rng::seeded(0)).unwrap_err();
+    let e = b
+        .clone()
+        .rounds(0)
+        .fit(&task, &demos, &mut crate::rng::seeded(0))
+        .unwrap_err();
     assert!(e.to_string().contains("`rounds` = 0"), "{e}");
-    let e = b.clone().gamma(Some(1.0)).fit(&task, &demos, &mut crate::rng::seeded(0)).unwrap_err();
+    let e = b
+        .clone()
+        .gamma(Some(1.0))
+        .fit(&task, &demos, &mut crate::rng::seeded(0))
+        .unwrap_err();
     assert!(e.to_string().contains("`gamma` = 1"), "{e}");
     let e = b
         .clone()
@@ -446,9 +466,21 @@ fn tree_models_score_all_actions_in_one_descent_like_one_by_one() {
         weights: &weights,
     };
     let models: Vec<Box<dyn WeakModel>> = vec![
-        Box::new(ClassificationTree::default().fit(&rows, &mut crate::rng::seeded(0)).unwrap()),
-        Box::new(RegressionTree::default().fit(&rows, &mut crate::rng::seeded(0)).unwrap()),
-        Box::new(Stump::default().fit(&rows, &mut crate::rng::seeded(0)).unwrap()),
+        Box::new(
+            ClassificationTree::default()
+                .fit(&rows, &mut crate::rng::seeded(0))
+                .unwrap(),
+        ),
+        Box::new(
+            RegressionTree::default()
+                .fit(&rows, &mut crate::rng::seeded(0))
+                .unwrap(),
+        ),
+        Box::new(
+            Stump::default()
+                .fit(&rows, &mut crate::rng::seeded(0))
+                .unwrap(),
+        ),
     ];
     let mut out = [0.0; 7];
     for m in &models {

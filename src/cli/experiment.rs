@@ -199,13 +199,15 @@ fn configure(args: &ExperimentArgs) -> rcal::Result<(ExperimentConfig, RunOption
 }
 
 /// Run `rcal experiment`.
-pub fn run(args: ExperimentArgs) -> rcal::Result<()> {
+pub fn run(args: ExperimentArgs, registry: &rcal::registry::Registry) -> rcal::Result<()> {
     let (config, options) = configure(&args)?;
     if options.threads == Some(0) {
         return Err(invalid("--threads must be at least 1".into()));
     }
     if args.dry_run {
-        let plan = experiments::Experiment::new(config.clone()).plan()?;
+        let plan = experiments::Experiment::new(config.clone())
+            .with_registry(registry)
+            .plan()?;
         println!(
             "{}",
             serde_json::to_string_pretty(&config).expect("serialises")
@@ -234,7 +236,9 @@ pub fn run(args: ExperimentArgs) -> rcal::Result<()> {
         return Ok(());
     }
     let progress = Progress::default();
-    let summary = experiments::run(&config, &options, &progress)?;
+    let summary = experiments::Experiment::new(config.clone())
+        .with_registry(registry)
+        .run(&options, &progress)?;
     progress.finish(&summary, &options);
     Ok(())
 }

@@ -8,7 +8,6 @@ use serde_json::{Map, Value};
 use rcal::algorithms::{FittedModel, Task};
 use rcal::data::{Demonstrations, read_demos};
 use rcal::evaluation::Evaluator;
-use rcal::registry::build;
 
 use super::select::EnvArgs;
 
@@ -103,8 +102,8 @@ fn overrides(args: &FitArgs) -> rcal::Result<Map<String, Value>> {
 }
 
 /// Run `rcal fit`.
-pub fn run_fit(args: FitArgs) -> rcal::Result<()> {
-    let apprentice = build(&args.algorithm, &overrides(&args)?)?;
+pub fn run_fit(args: FitArgs, registry: &rcal::registry::Registry) -> rcal::Result<()> {
+    let apprentice = registry.build(&args.algorithm, &overrides(&args)?)?;
     let mdp = args.env.load()?;
     let (ns, na) = (mdp.num_states(), mdp.num_actions());
     let expert = read_demos(&args.demos, ns, na)?;
@@ -116,7 +115,7 @@ pub fn run_fit(args: FitArgs) -> rcal::Result<()> {
     let task = Task::new(&mdp);
     let mut rng = rcal::rng::seeded(args.seed);
     let model = if args.trace && matches!(args.algorithm.as_str(), "rcal" | "boosted") {
-        let rcal = rcal::algorithms::Rcal::from_overrides(&args.algorithm, &overrides(&args)?)?;
+        let rcal = registry.rcal(&args.algorithm, &overrides(&args)?)?;
         rcal.fit_observed(&task, &demos, &mut rng, &mut Trace)?
     } else {
         apprentice.fit(&task, &demos, &mut rng)?

@@ -1,9 +1,22 @@
-//! Command-line front end. Only this module prints; the library reports through return values
-//! and observers.
+//! The command line as a library entry point (feature `cli`). Only this module prints; the rest
+//! of the library reports through return values and observers.
+//!
+//! [`main`] takes the [`Registry`] every algorithm is built from, so a researcher's own binary
+//! is the full `rcal` command with their components in it:
+//!
+//! ```no_run
+//! fn main() -> std::process::ExitCode {
+//!     let registry = rcal::registry::Registry::builtin();
+//!     // registry.learner::<MyLearner>("my-learner"); ...
+//!     rcal::cli::main(registry)
+//! }
+//! ```
 
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+
+use crate::registry::Registry;
 
 mod demos;
 mod env;
@@ -42,16 +55,17 @@ enum Command {
     Evaluate(fit::EvaluateArgs),
 }
 
-/// Parse the command line, run it, and turn any error into a one-line message and exit code 1.
-pub fn main() -> ExitCode {
+/// Parse the command line, run it with the algorithms of `registry`, and turn any error into a
+/// one-line message and exit code 1.
+pub fn main(registry: Registry) -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Mdp(c) => mdp::run(c),
-        Command::Experiment(a) => experiment::run(*a),
+        Command::Experiment(a) => experiment::run(*a, &registry),
         Command::Summarize(a) => experiment::summarize(a),
         Command::Env(c) => env::run(c),
         Command::Demos(a) => demos::run(a),
-        Command::Fit(a) => fit::run_fit(*a),
+        Command::Fit(a) => fit::run_fit(*a, &registry),
         Command::Evaluate(a) => fit::run_evaluate(a),
     };
     match result {

@@ -102,18 +102,20 @@ fn applicability(
     swept: bool,
     values: &[Value],
     defaults: &[(String, Map<String, Value>)],
+    bases: &[Map<String, Value>],
     build: &Builder<'_>,
 ) -> Result<Applicability> {
     let mut algorithms = Vec::new();
     let mut fixed = Vec::new();
     let mut refusal = None;
-    for (name, params) in defaults {
+    for ((name, params), base) in defaults.iter().zip(bases) {
         let Some(default) = params.get(key) else {
             continue;
         };
         let mut failures = Vec::new();
         for v in values {
-            let one = Map::from_iter([(key.to_string(), v.clone())]);
+            let mut one = base.clone();
+            one.insert(key.to_string(), v.clone());
             if let Err(e) = build(name, &one) {
                 failures.push((v, e));
             }
@@ -195,12 +197,28 @@ impl Plan {
     pub fn new(config: &ExperimentConfig, build: &Builder<'_>) -> Result<Self> {
         let empty = Map::new();
         let mut keys_of = Vec::with_capacity(config.algorithms.len());
+        let mut bases = Vec::with_capacity(config.algorithms.len());
         for name in &config.algorithms {
-            let defaults = match build(name, &empty)?.parameters() {
+            let object = |a: Box<dyn Apprentice>| match a.parameters() {
                 Value::Object(m) => m,
                 _ => Map::new(),
             };
+            let plain = object(build(name, &empty)?);
+            // The overrides that choose a part by name (`learner`, `regularizer`, ... : a
+            // string value of one of the algorithm's parameters) bring the part's options with
+            // them: the algorithm's parameters are those it has with these overrides.
+            let base: Map<String, Value> = config
+                .overrides
+                .iter()
+                .filter(|(k, v)| plain.contains_key(*k) && v.is_string())
+                .map(|(k, v)| (k.clone(), v.clone()))
+                .collect();
+            let defaults = match build(name, &base) {
+                Ok(a) if !base.is_empty() => object(a),
+                _ => plain,
+            };
             keys_of.push((name.clone(), defaults));
+            bases.push(base);
         }
         let mut applies = Vec::new();
         let keys = config
@@ -209,7 +227,7 @@ impl Plan {
             .map(|(k, v)| (k, false, std::slice::from_ref(v)))
             .chain(config.sweeps.iter().map(|s| (&s.key, true, &s.values[..])));
         for (key, swept, values) in keys {
-            let a = applicability(key, swept, values, &keys_of, build)?;
+            let a = applicability(key, swept, values, &keys_of, &bases, build)?;
             applies.push(a);
         }
         let applies_to = |name: &str, key: &str| {

@@ -151,6 +151,13 @@ impl<'a> Experiment<'a> {
         self
     }
 
+    /// Make the algorithms with `registry` (the built-ins and your own components).
+    pub fn with_registry(self, registry: &'a registry::Registry) -> Self {
+        self.with_builder(move |name: &str, overrides: &Map<String, Value>| {
+            registry.build(name, overrides)
+        })
+    }
+
     /// The configuration.
     pub fn config(&self) -> &ExperimentConfig {
         &self.config

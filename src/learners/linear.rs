@@ -80,7 +80,11 @@ impl WeakLearner for LinearLeastSquares {
         false
     }
 
-    fn fit(&self, rows: &Rows<'_>, _rng: &mut dyn rand::RngCore) -> Result<LinearModel, LearnerError> {
+    fn fit(
+        &self,
+        rows: &Rows<'_>,
+        _rng: &mut dyn rand::RngCore,
+    ) -> Result<LinearModel, LearnerError> {
         self.check()?;
         rows.validate()?;
         let d = rows.features.ncols();

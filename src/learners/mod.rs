@@ -271,5 +271,9 @@ pub trait WeakLearner: Send + Sync + Debug {
     /// `rng` is the run's random stream (the booster passes the stream its caller gave it), so
     /// a randomised learner (subsampled rows, random splits, random projections) draws from it
     /// and stays reproducible from the run's seed; a deterministic learner ignores it.
-    fn fit(&self, rows: &Rows<'_>, rng: &mut dyn rand::RngCore) -> Result<Self::Model, LearnerError>;
+    fn fit(
+        &self,
+        rows: &Rows<'_>,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<Self::Model, LearnerError>;
 }

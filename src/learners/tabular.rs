@@ -115,7 +115,11 @@ impl WeakLearner for TabularLearner {
         self.classifier
     }
 
-    fn fit(&self, rows: &Rows<'_>, _rng: &mut dyn rand::RngCore) -> Result<TabularModel, LearnerError> {
+    fn fit(
+        &self,
+        rows: &Rows<'_>,
+        _rng: &mut dyn rand::RngCore,
+    ) -> Result<TabularModel, LearnerError> {
         rows.validate()?;
         let na = rows.num_actions;
         let mut order: Vec<usize> = (0..rows.len()).collect();
@@ -185,13 +189,17 @@ mod tests {
             targets: &[2.0, 3.0, -1.0, 5.0],
             weights: &[1.0, 1.0, 2.0, 3.0],
         };
-        let m = TabularLearner::regressor().fit(&rows, &mut crate::rng::seeded(0)).unwrap();
+        let m = TabularLearner::regressor()
+            .fit(&rows, &mut crate::rng::seeded(0))
+            .unwrap();
         assert_eq!(m.predict(&[1.0], 0), 0.0);
         // -0.0 and 0.0 are one cell: (3 * 1 + 5 * 3) / 4 = 4.5
         assert_eq!(m.predict(&[0.0], 1), 4.5);
         assert_eq!(m.predict(&[0.0], 0), 0.0);
         assert_eq!(m.predict(&[7.0], 0), 0.0);
-        let c = TabularLearner::classifier().fit(&rows, &mut crate::rng::seeded(0)).unwrap();
+        let c = TabularLearner::classifier()
+            .fit(&rows, &mut crate::rng::seeded(0))
+            .unwrap();
         assert_eq!(c.predict(&[1.0], 0), -1.0);
         assert_eq!(c.predict(&[-0.0], 1), 1.0);
         let mut out = [9.0; 2];

@@ -173,7 +173,9 @@ fn regression_tree_hand_worked() {
     );
     data.weights = vec![1.0, 1.0, 1.0, 3.0];
     let learner = RegressionTree::default().with_min_samples_split(2);
-    let model = learner.fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap();
+    let model = learner
+        .fit(&data.rows(), &mut crate::rng::seeded(0))
+        .unwrap();
     let expected = [
         Node::Split {
             feature: 0,
@@ -196,7 +198,10 @@ fn regression_tree_hand_worked() {
     assert_eq!(model.predict(&[3.0], 0), 5.0);
     assert_eq!(model.predict(&[10.0], 0), 7.0);
 
-    let stump = learner.with_max_depth(Some(1)).fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap();
+    let stump = learner
+        .with_max_depth(Some(1))
+        .fit(&data.rows(), &mut crate::rng::seeded(0))
+        .unwrap();
     assert_eq!(
         stump.tree().nodes(),
         &[
@@ -211,7 +216,9 @@ fn regression_tree_hand_worked() {
         ]
     );
     // The regression stump is the same depth-1 tree.
-    let s = Stump::regressor().fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap();
+    let s = Stump::regressor()
+        .fit(&data.rows(), &mut crate::rng::seeded(0))
+        .unwrap();
     assert_eq!(s.tree().nodes(), stump.tree().nodes());
 }
 
@@ -243,7 +250,9 @@ fn classification_tree_hand_worked() {
     );
     let learner = ClassificationTree::default().with_min_samples_split(2);
     assert!(learner.is_classifier());
-    let model = learner.fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap();
+    let model = learner
+        .fit(&data.rows(), &mut crate::rng::seeded(0))
+        .unwrap();
     assert_eq!(
         model.tree().nodes(),
         &[
@@ -269,7 +278,9 @@ fn classification_tree_hand_worked() {
 
     // With the default min_samples_split = 10, 6 rows are not split: the leaf is the weighted
     // majority, -1 (weight 5 against 2).
-    let constant = ClassificationTree::default().fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap();
+    let constant = ClassificationTree::default()
+        .fit(&data.rows(), &mut crate::rng::seeded(0))
+        .unwrap();
     assert_eq!(constant.tree().nodes(), &[leaf(-1.0)]);
 }
 
@@ -331,7 +342,9 @@ fn action_subset_split_classification() {
             -1.0
         };
     }
-    let model = ClassificationTree::default().fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap();
+    let model = ClassificationTree::default()
+        .fit(&data.rows(), &mut crate::rng::seeded(0))
+        .unwrap();
     assert_eq!(
         model.tree().nodes(),
         &[
@@ -477,7 +490,9 @@ fn entropy_hand_worked() {
     let gini = ClassificationTree::default().with_min_samples_split(2);
     let entropy = gini.with_criterion(Criterion::Entropy);
     let a = gini.fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap();
-    let b = entropy.fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap();
+    let b = entropy
+        .fit(&data.rows(), &mut crate::rng::seeded(0))
+        .unwrap();
     assert_eq!(a.tree().nodes(), b.tree().nodes());
     // The decreases quoted above, from the oracle of `best_root_split_matches_brute_force`.
     let all: Vec<usize> = (0..6).collect();
@@ -665,14 +680,26 @@ fn integer_weights_equal_duplicated_rows() {
         let (a, b) = if signs {
             let l = ClassificationTree::default().with_min_samples_split(2);
             (
-                l.fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap().tree().clone(),
-                l.fit(&dup.rows(), &mut crate::rng::seeded(0)).unwrap().tree().clone(),
+                l.fit(&data.rows(), &mut crate::rng::seeded(0))
+                    .unwrap()
+                    .tree()
+                    .clone(),
+                l.fit(&dup.rows(), &mut crate::rng::seeded(0))
+                    .unwrap()
+                    .tree()
+                    .clone(),
             )
         } else {
             let l = RegressionTree::default().with_min_samples_split(2);
             (
-                l.fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap().tree().clone(),
-                l.fit(&dup.rows(), &mut crate::rng::seeded(0)).unwrap().tree().clone(),
+                l.fit(&data.rows(), &mut crate::rng::seeded(0))
+                    .unwrap()
+                    .tree()
+                    .clone(),
+                l.fit(&dup.rows(), &mut crate::rng::seeded(0))
+                    .unwrap()
+                    .tree()
+                    .clone(),
             )
         };
         assert!(a.nodes().len() > 5);
@@ -691,7 +718,10 @@ fn zero_weight_rows_are_absent() {
     padded.targets.extend(&extra.targets);
     padded.weights.extend(std::iter::repeat_n(0.0, 40));
     let l = ClassificationTree::default();
-    assert_eq!(l.fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap(), l.fit(&padded.rows(), &mut crate::rng::seeded(0)).unwrap());
+    assert_eq!(
+        l.fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap(),
+        l.fit(&padded.rows(), &mut crate::rng::seeded(0)).unwrap()
+    );
 }
 
 /// Every internal node has at least `min_samples_split` rows, every leaf at least
@@ -780,7 +810,9 @@ fn ties_are_deterministic() {
         vec![1.0, -1.0, -1.0, 1.0],
         vec![1.0; 4],
     );
-    let stump = Stump::default().fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap();
+    let stump = Stump::default()
+        .fit(&data.rows(), &mut crate::rng::seeded(0))
+        .unwrap();
     assert_eq!(
         stump.tree().nodes()[0],
         Node::Split {
@@ -797,7 +829,9 @@ fn ties_are_deterministic() {
         2,
         &[1.0, 1.0, -1.0, -1.0],
     );
-    let stump = Stump::default().fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap();
+    let stump = Stump::default()
+        .fit(&data.rows(), &mut crate::rng::seeded(0))
+        .unwrap();
     assert_eq!(
         stump.tree().nodes()[0],
         Node::Split {
@@ -809,10 +843,18 @@ fn ties_are_deterministic() {
     );
     // Same input, same tree, byte for byte.
     let data = Data::random(500, &[3, 9, 9, 3], 5, true, 6);
-    let a =
-        serde_json::to_string(&ClassificationTree::default().fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap()).unwrap();
-    let b =
-        serde_json::to_string(&ClassificationTree::default().fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap()).unwrap();
+    let a = serde_json::to_string(
+        &ClassificationTree::default()
+            .fit(&data.rows(), &mut crate::rng::seeded(0))
+            .unwrap(),
+    )
+    .unwrap();
+    let b = serde_json::to_string(
+        &ClassificationTree::default()
+            .fit(&data.rows(), &mut crate::rng::seeded(0))
+            .unwrap(),
+    )
+    .unwrap();
     assert_eq!(a, b);
 }
 
@@ -820,7 +862,9 @@ fn ties_are_deterministic() {
 #[test]
 fn leaf_ties_go_to_minus_one() {
     let data = Data::simple(&[0.0, 0.0], &[0, 0], 1, &[1.0, -1.0]);
-    let model = ClassificationTree::default().fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap();
+    let model = ClassificationTree::default()
+        .fit(&data.rows(), &mut crate::rng::seeded(0))
+        .unwrap();
     assert_eq!(model.tree().nodes(), &[leaf(-1.0)]);
 }
 
@@ -832,8 +876,12 @@ fn real_and_integer_features_agree() {
     let ranks = data.clone();
     // A strictly increasing map of each feature.
     data.features.mapv_inplace(|v| (v * 0.37 + 0.011).exp());
-    let a = RegressionTree::default().fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap();
-    let b = RegressionTree::default().fit(&ranks.rows(), &mut crate::rng::seeded(0)).unwrap();
+    let a = RegressionTree::default()
+        .fit(&data.rows(), &mut crate::rng::seeded(0))
+        .unwrap();
+    let b = RegressionTree::default()
+        .fit(&ranks.rows(), &mut crate::rng::seeded(0))
+        .unwrap();
     assert_eq!(a.tree().nodes().len(), b.tree().nodes().len());
     for (p, q) in a.tree().nodes().iter().zip(b.tree().nodes()) {
         match (p, q) {
@@ -868,16 +916,35 @@ fn bad_rows_are_rejected() {
     let learners: Vec<(&str, Fit)> = vec![
         (
             "tree",
-            Box::new(|r| ClassificationTree::default().fit(r, &mut crate::rng::seeded(0)).map(|_| ())),
+            Box::new(|r| {
+                ClassificationTree::default()
+                    .fit(r, &mut crate::rng::seeded(0))
+                    .map(|_| ())
+            }),
         ),
         (
             "regression",
-            Box::new(|r| RegressionTree::default().fit(r, &mut crate::rng::seeded(0)).map(|_| ())),
+            Box::new(|r| {
+                RegressionTree::default()
+                    .fit(r, &mut crate::rng::seeded(0))
+                    .map(|_| ())
+            }),
         ),
-        ("stump", Box::new(|r| Stump::default().fit(r, &mut crate::rng::seeded(0)).map(|_| ()))),
+        (
+            "stump",
+            Box::new(|r| {
+                Stump::default()
+                    .fit(r, &mut crate::rng::seeded(0))
+                    .map(|_| ())
+            }),
+        ),
         (
             "linear",
-            Box::new(|r| LinearLeastSquares::default().fit(r, &mut crate::rng::seeded(0)).map(|_| ())),
+            Box::new(|r| {
+                LinearLeastSquares::default()
+                    .fit(r, &mut crate::rng::seeded(0))
+                    .map(|_| ())
+            }),
         ),
     ];
     for (name, fit) in &learners {
@@ -976,11 +1043,19 @@ fn bad_parameters_are_rejected() {
         "min_samples_split"
     );
     assert_eq!(
-        name(tree.with_min_samples_leaf(0).fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap_err()),
+        name(
+            tree.with_min_samples_leaf(0)
+                .fit(&data.rows(), &mut crate::rng::seeded(0))
+                .unwrap_err()
+        ),
         "min_samples_leaf"
     );
     assert_eq!(
-        name(tree.with_max_depth(Some(0)).fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap_err()),
+        name(
+            tree.with_max_depth(Some(0))
+                .fit(&data.rows(), &mut crate::rng::seeded(0))
+                .unwrap_err()
+        ),
         "max_depth"
     );
     assert_eq!(
@@ -1150,7 +1225,9 @@ fn linear_hand_worked() {
     );
     let learner = LinearLeastSquares::default().with_ridge(1.0 / 7.0);
     assert!(!learner.is_classifier());
-    let model = learner.fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap();
+    let model = learner
+        .fit(&data.rows(), &mut crate::rng::seeded(0))
+        .unwrap();
     let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
     assert!(close(model.predict(&[0.0], 0), 5.0 / 3.0));
     assert!(close(model.predict(&[3.0], 0), 5.0 / 3.0 + 4.0));
@@ -1198,7 +1275,9 @@ fn linear_singular_designs() {
     assert!((s[0] - s[1]).abs() < 1e-12);
     // One row, three features.
     let tiny = Data::new(vec![vec![1.0, 2.0, 3.0]], vec![0], 1, vec![2.0], vec![1.0]);
-    let m = LinearLeastSquares::default().fit(&tiny.rows(), &mut crate::rng::seeded(0)).unwrap();
+    let m = LinearLeastSquares::default()
+        .fit(&tiny.rows(), &mut crate::rng::seeded(0))
+        .unwrap();
     assert!((m.predict(&[1.0, 2.0, 3.0], 0) - 2.0).abs() < 1e-12);
 }
 
@@ -1214,23 +1293,43 @@ fn weak_models_round_trip_through_json() {
     let models: Vec<(&str, Box<dyn WeakModel>)> = vec![
         (
             "classification_tree",
-            Box::new(ClassificationTree::default().fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap()),
+            Box::new(
+                ClassificationTree::default()
+                    .fit(&data.rows(), &mut crate::rng::seeded(0))
+                    .unwrap(),
+            ),
         ),
         (
             "regression_tree",
-            Box::new(RegressionTree::default().fit(&reg.rows(), &mut crate::rng::seeded(0)).unwrap()),
+            Box::new(
+                RegressionTree::default()
+                    .fit(&reg.rows(), &mut crate::rng::seeded(0))
+                    .unwrap(),
+            ),
         ),
         (
             "stump",
-            Box::new(Stump::default().fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap()),
+            Box::new(
+                Stump::default()
+                    .fit(&data.rows(), &mut crate::rng::seeded(0))
+                    .unwrap(),
+            ),
         ),
         (
             "stump",
-            Box::new(Stump::regressor().fit(&reg.rows(), &mut crate::rng::seeded(0)).unwrap()),
+            Box::new(
+                Stump::regressor()
+                    .fit(&reg.rows(), &mut crate::rng::seeded(0))
+                    .unwrap(),
+            ),
         ),
         (
             "linear",
-            Box::new(LinearLeastSquares::default().fit(&reg.rows(), &mut crate::rng::seeded(0)).unwrap()),
+            Box::new(
+                LinearLeastSquares::default()
+                    .fit(&reg.rows(), &mut crate::rng::seeded(0))
+                    .unwrap(),
+            ),
         ),
     ];
     let inputs = Data::grid_inputs(&[3, 9, 9, 3], 5);
@@ -1441,7 +1540,9 @@ fn action_only_inputs() {
         .unwrap();
     assert_eq!(tree.predict(&[], 0), 1.0);
     assert_eq!(tree.predict(&[], 1), -1.0);
-    let linear = LinearLeastSquares::default().fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap();
+    let linear = LinearLeastSquares::default()
+        .fit(&data.rows(), &mut crate::rng::seeded(0))
+        .unwrap();
     // Action 2: (1 x 1 + 3 x 3) / 4 = 2.5.
     assert_eq!(linear.predict(&[], 2), 2.5);
     assert_eq!(linear.predict(&[], 1), -1.0);
@@ -1491,9 +1592,15 @@ fn walk(tree: &Tree<f64>, x: &[f64], a: usize) -> f64 {
 #[test]
 fn predictions_match_a_plain_walk() {
     let data = Data::random(800, &[3, 9, 9, 3], 5, true, 31);
-    let c = ClassificationTree::default().fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap();
-    let r = RegressionTree::default().fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap();
-    let s = Stump::default().fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap();
+    let c = ClassificationTree::default()
+        .fit(&data.rows(), &mut crate::rng::seeded(0))
+        .unwrap();
+    let r = RegressionTree::default()
+        .fit(&data.rows(), &mut crate::rng::seeded(0))
+        .unwrap();
+    let s = Stump::default()
+        .fit(&data.rows(), &mut crate::rng::seeded(0))
+        .unwrap();
     let models: Vec<(&Tree<f64>, &dyn WeakModel)> =
         vec![(c.tree(), &c), (r.tree(), &r), (s.tree(), &s)];
     for (tree, model) in &models {
@@ -1547,10 +1654,26 @@ fn batch_predictions_match_rows() {
     let data = Data::random(800, &[3, 9, 9, 3], 5, true, 32);
     let reg = Data::random(800, &[3, 9, 9, 3], 5, false, 33);
     let models: Vec<Box<dyn WeakModel>> = vec![
-        Box::new(ClassificationTree::default().fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap()),
-        Box::new(RegressionTree::default().fit(&reg.rows(), &mut crate::rng::seeded(0)).unwrap()),
-        Box::new(Stump::default().fit(&data.rows(), &mut crate::rng::seeded(0)).unwrap()),
-        Box::new(LinearLeastSquares::default().fit(&reg.rows(), &mut crate::rng::seeded(0)).unwrap()),
+        Box::new(
+            ClassificationTree::default()
+                .fit(&data.rows(), &mut crate::rng::seeded(0))
+                .unwrap(),
+        ),
+        Box::new(
+            RegressionTree::default()
+                .fit(&reg.rows(), &mut crate::rng::seeded(0))
+                .unwrap(),
+        ),
+        Box::new(
+            Stump::default()
+                .fit(&data.rows(), &mut crate::rng::seeded(0))
+                .unwrap(),
+        ),
+        Box::new(
+            LinearLeastSquares::default()
+                .fit(&reg.rows(), &mut crate::rng::seeded(0))
+                .unwrap(),
+        ),
     ];
     let inputs: Vec<Vec<f64>> = Data::grid_inputs(&[3, 9, 9, 3], 1)
         .into_iter()

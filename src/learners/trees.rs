@@ -156,7 +156,11 @@ impl WeakLearner for ClassificationTree {
         true
     }
 
-    fn fit(&self, rows: &Rows<'_>, _rng: &mut dyn rand::RngCore) -> Result<ClassificationTreeModel, LearnerError> {
+    fn fit(
+        &self,
+        rows: &Rows<'_>,
+        _rng: &mut dyn rand::RngCore,
+    ) -> Result<ClassificationTreeModel, LearnerError> {
         self.check()?;
         let tree = fit_signs(rows, &self.growth(), self.criterion)?;
         Ok(ClassificationTreeModel { tree })
@@ -317,7 +321,11 @@ impl WeakLearner for RegressionTree {
         false
     }
 
-    fn fit(&self, rows: &Rows<'_>, _rng: &mut dyn rand::RngCore) -> Result<RegressionTreeModel, LearnerError> {
+    fn fit(
+        &self,
+        rows: &Rows<'_>,
+        _rng: &mut dyn rand::RngCore,
+    ) -> Result<RegressionTreeModel, LearnerError> {
         self.check()?;
         let tree = fit_values(rows, &self.growth)?;
         Ok(RegressionTreeModel { tree })
@@ -437,7 +445,11 @@ impl WeakLearner for Stump {
         self.criterion.is_classification()
     }
 
-    fn fit(&self, rows: &Rows<'_>, _rng: &mut dyn rand::RngCore) -> Result<StumpModel, LearnerError> {
+    fn fit(
+        &self,
+        rows: &Rows<'_>,
+        _rng: &mut dyn rand::RngCore,
+    ) -> Result<StumpModel, LearnerError> {
         self.check()?;
         let tree = if self.is_classifier() {
             fit_signs(rows, &self.growth(), self.criterion)?

@@ -1,0 +1,180 @@
+//! The refactorings change no number: `T` and saved-model bytes of a few fits, pinned from the
+//! main branch before the open registry (commit 5075c47), and a model saved then still loads and
+//! saves to the same bytes.
+
+use rcal::data::{Demonstrations, sample_trajectories};
+use rcal::env::{Garnet, GarnetParams, Highway};
+use rcal::evaluation::Evaluator;
+use rcal::mdp::Task;
+use rcal::model::FittedModel;
+use rcal::policy::{DeterministicPolicy, UniformPolicy};
+use rcal::registry::build;
+use serde_json::{Map, Value};
+
+/// FNV-1a, 64 bits.
+fn fnv(s: &str) -> u64 {
+    let mut h: u64 = 0xcbf29ce484222325;
+    for b in s.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    h
+}
+
+/// (environment, algorithm, overrides, T, model JSON length, FNV-1a of the model JSON)
+const PINNED: &[(&str, &str, &str, f64, usize, u64)] = &[
+    (
+        "highway",
+        "rcal",
+        r#"{"rounds":8}"#,
+        0.6979193529901341,
+        9731,
+        0x9a872b0f6d53ee7c,
+    ),
+    (
+        "highway",
+        "boosted",
+        r#"{"rounds":8}"#,
+        1.0640739357008155,
+        5228,
+        0x6f14b35dad294712,
+    ),
+    (
+        "highway",
+        "rcal",
+        r#"{"learner":"regression-tree","max_depth":3,"rounds":6}"#,
+        0.9758721686413994,
+        4931,
+        0x085d930a40fb2af9,
+    ),
+    (
+        "highway",
+        "rcal",
+        r#"{"learner":"linear","margin":"zero","rounds":6}"#,
+        0.8021673648843354,
+        3178,
+        0x1baf4caaa35231ef,
+    ),
+    (
+        "highway",
+        "rcal",
+        r#"{"learner":"stump","regularizer":"none","rounds":6}"#,
+        1.2025154385708237,
+        1611,
+        0x4f1be9801ee2c8e7,
+    ),
+    (
+        "highway",
+        "tree",
+        r#"{}"#,
+        0.5720656636569118,
+        928,
+        0x247ed05bb810be41,
+    ),
+    (
+        "garnet",
+        "rcal",
+        r#"{"rounds":8}"#,
+        0.5460351887578176,
+        7814,
+        0xa5180c481a0c5511,
+    ),
+    (
+        "garnet",
+        "boosted",
+        r#"{"rounds":8}"#,
+        0.7902221395606741,
+        3502,
+        0x6edb8c072d69e008,
+    ),
+    (
+        "garnet",
+        "rcal",
+        r#"{"learner":"regression-tree","max_depth":3,"rounds":6}"#,
+        0.4764351357963886,
+        4642,
+        0x7742363cbb3afc24,
+    ),
+    (
+        "garnet",
+        "rcal",
+        r#"{"learner":"linear","margin":"zero","rounds":6}"#,
+        0.7554546176385588,
+        2281,
+        0x962c4b40d98996fa,
+    ),
+    (
+        "garnet",
+        "rcal",
+        r#"{"learner":"stump","regularizer":"none","rounds":6}"#,
+        0.9144625275691319,
+        1578,
+        0xbb7ab98944d4ddde,
+    ),
+    (
+        "garnet",
+        "tree",
+        r#"{}"#,
+        0.7526950674392642,
+        896,
+        0x6038e758a847edbb,
+    ),
+];
+
+#[test]
+fn fits_give_the_pinned_t_and_model_bytes() {
+    let hw = Highway::new(0.9).unwrap().sparse();
+    let g = Garnet::new(&GarnetParams::default(), 5)
+        .unwrap()
+        .into_sparse();
+    for (label, mdp) in [("highway", &hw), ("garnet", &g)] {
+        let evaluator = Evaluator::new(mdp).unwrap();
+        let expert =
+            DeterministicPolicy::new(evaluator.expert().policy.clone(), mdp.num_actions()).unwrap();
+        let mut rng = rcal::rng::seeded(3);
+        let de = sample_trajectories(mdp, &expert, 3, 10, 0, &mut rng);
+        let uniform = UniformPolicy {
+            num_actions: mdp.num_actions(),
+        };
+        let dp = sample_trajectories(mdp, &uniform, 2, 10, 3, &mut rng);
+        let demos = Demonstrations::new(de, dp).unwrap();
+        let task = Task::new(mdp);
+        for &(env, name, overrides, t, len, hash) in PINNED.iter().filter(|p| p.0 == label) {
+            let o: Map<String, Value> = serde_json::from_str(overrides).unwrap();
+            let m = build(name, &o)
+                .unwrap()
+                .fit(&task, &demos, &mut rcal::rng::seeded(1))
+                .unwrap();
+            let got = evaluator
+                .criterion(m.policy(&task).unwrap().actions())
+                .unwrap();
+            assert_eq!(got, t, "{env} {name} {overrides}: T");
+            let json = m.to_json().unwrap();
+            assert_eq!(
+                (json.len(), fnv(&json)),
+                (len, hash),
+                "{env} {name} {overrides}: bytes"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_model_saved_before_loads_and_saves_to_the_same_bytes() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/model-v0.1-garnet-rcal.json"
+    );
+    let text = std::fs::read_to_string(path).unwrap();
+    assert_eq!((text.len(), fnv(&text)), (7814, 0xa5180c481a0c5511));
+    let model = FittedModel::load(path).unwrap();
+    assert_eq!(model.to_json().unwrap(), text);
+    let g = Garnet::new(&GarnetParams::default(), 5)
+        .unwrap()
+        .into_sparse();
+    let evaluator = Evaluator::new(&g).unwrap();
+    let t = evaluator
+        .criterion(model.policy(&Task::new(&g)).unwrap().actions())
+        .unwrap();
+    assert_eq!(t, 0.5460351887578176);
+}

@@ -1,0 +1,159 @@
+//! A user-defined weak learner and regulariser through the registry and `Experiment`, with a
+//! sweep, checked run by run against fitting the same typed boosters by hand.
+
+use rcal::boosting::{Booster, PointMasses, Regularizer, RegularizerContext};
+use rcal::env::Highway;
+use rcal::evaluation::Evaluator;
+use rcal::experiments::{
+    self, Experiment, ExperimentConfig, ExperimentKind, Preset, RunOptions, RunRecord, Sweep,
+};
+use rcal::learners::{LearnerError, Rows, TabularLearner, TabularModel, WeakLearner};
+use rcal::mdp::Task;
+use rcal::policy::DeterministicPolicy;
+use rcal::registry::Registry;
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+
+/// The tabular regressor, scaled by `gain` (an option, set by name).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct ScaledTable {
+    gain: f64,
+}
+
+impl Default for ScaledTable {
+    fn default() -> Self {
+        ScaledTable { gain: 1.0 }
+    }
+}
+
+impl WeakLearner for ScaledTable {
+    type Model = TabularModel;
+    fn is_classifier(&self) -> bool {
+        false
+    }
+    fn fit(
+        &self,
+        rows: &Rows<'_>,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<TabularModel, LearnerError> {
+        let targets: Vec<f64> = rows.targets.iter().map(|t| t * self.gain).collect();
+        let scaled = Rows {
+            targets: &targets,
+            ..*rows
+        };
+        TabularLearner::regressor().fit(&scaled, rng)
+    }
+}
+
+/// `W(q) = 1/N_P sum_j R_hat_j^2`.
+#[derive(Debug, Default, Serialize, Deserialize)]
+struct SquaredReward;
+
+impl Regularizer for SquaredReward {
+    fn value(&self, ctx: &RegularizerContext<'_>) -> f64 {
+        let r = ctx.empirical_rewards();
+        r.iter().map(|x| x * x).sum::<f64>() / r.len() as f64
+    }
+    fn subgradient(&self, ctx: &RegularizerContext<'_>, masses: &mut PointMasses<'_>) {
+        let n = ctx.len() as f64;
+        for (j, &r) in ctx.empirical_rewards().iter().enumerate() {
+            masses.add_reward(j, 2.0 * r / n);
+        }
+    }
+}
+
+fn registry() -> Registry {
+    let mut r = Registry::builtin();
+    r.learner::<ScaledTable>("scaled-table")
+        .regularizer::<SquaredReward>("squared");
+    r
+}
+
+#[test]
+fn user_components_are_built_by_name_and_report_their_options() {
+    let r = registry();
+    let o = json!({"learner": "scaled-table", "gain": 0.5, "regularizer": "squared"});
+    let a = r.build("rcal", o.as_object().unwrap()).unwrap();
+    let p = a.parameters();
+    assert_eq!(p["learner"], json!("scaled-table"));
+    assert_eq!(p["gain"], json!(0.5));
+    assert_eq!(p["regularizer"], json!("squared"));
+    // an option of no part, and a built-in learner's option on the user learner, are refused
+    let bad = json!({"learner": "scaled-table", "gian": 0.5});
+    let e = r.build("rcal", bad.as_object().unwrap()).unwrap_err();
+    assert!(e.to_string().contains("parameter `gian`"), "{e}");
+    let bad = json!({"learner": "scaled-table", "max_depth": 3});
+    let e = r.build("rcal", bad.as_object().unwrap()).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "invalid parameter `max_depth` = 3: does not apply to learner `scaled-table`"
+    );
+    let bad = json!({"learner": "scaled-table", "gain": "big"});
+    assert!(r.build("rcal", bad.as_object().unwrap()).is_err());
+}
+
+#[test]
+fn an_experiment_sweeps_user_components_like_built_ins() {
+    let registry = registry();
+    let mut config = ExperimentConfig::preset(ExperimentKind::Highway, Preset::Quick);
+    config.datasets = 2;
+    config.horizons = vec![10];
+    config.algorithms = vec!["rcal".into()];
+    config.seed = 5;
+    config.overrides = json!({"learner": "scaled-table", "regularizer": "squared", "rounds": 6})
+        .as_object()
+        .unwrap()
+        .clone();
+    config.sweeps = vec![
+        Sweep::new("gain", vec![json!(0.5), json!(2.0)]),
+        Sweep::new("lambda", vec![json!(0.1), json!(1.0)]),
+    ];
+    let dir = std::env::temp_dir().join(format!("rcal-registry-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    Experiment::new(config.clone())
+        .with_registry(&registry)
+        .run(&RunOptions::new(&dir), &())
+        .unwrap();
+    let records: Vec<RunRecord> = std::fs::read_to_string(dir.join("runs.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(records.len(), 2 * 2 * 2);
+
+    let mdp = Highway::new(config.gamma).unwrap().sparse();
+    let task = Task::new(&mdp);
+    let evaluator = Evaluator::new(&mdp).unwrap();
+    let expert =
+        DeterministicPolicy::new(evaluator.expert().policy.clone(), mdp.num_actions()).unwrap();
+    for r in &records {
+        assert_eq!(r.error, None);
+        let (gain, lambda) = (
+            r.sweep["gain"].as_f64().unwrap(),
+            r.sweep["lambda"].as_f64().unwrap(),
+        );
+        assert_eq!(r.parameters["gain"], json!(gain));
+        let demos = experiments::dataset(&config, &mdp, &expert, 0, r.h_e, r.dataset).unwrap();
+        let ensemble = Booster::new(ScaledTable { gain })
+            .with_regularizer(SquaredReward)
+            .lambda(lambda)
+            .rounds(6)
+            .fit(&task, &demos, &mut rcal::rng::seeded(0))
+            .unwrap();
+        let t = evaluator
+            .criterion(ensemble.policy(&task).actions())
+            .unwrap();
+        assert_eq!(
+            r.t,
+            Some(t),
+            "gain {gain}, lambda {lambda}, dataset {}",
+            r.dataset
+        );
+    }
+    // the swept values change the result (the sweep is not ignored)
+    let ts: std::collections::BTreeSet<String> =
+        records.iter().map(|r| format!("{:?}", r.t)).collect();
+    assert!(ts.len() > 1);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

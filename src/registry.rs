@@ -82,6 +82,8 @@ enum LearnerEntry {
 #[derive(Clone)]
 pub struct Registry {
     apprentices: BTreeMap<String, ApprenticeFactory>,
+    /// The apprentices' names in registration order (how error messages list them).
+    order: Vec<String>,
     learners: BTreeMap<String, LearnerEntry>,
     margins: BTreeMap<String, Component<dyn Margin>>,
     regularizers: BTreeMap<String, Component<dyn Regularizer>>,
@@ -145,6 +147,7 @@ impl Registry {
     pub fn empty() -> Self {
         Registry {
             apprentices: BTreeMap::new(),
+            order: Vec::new(),
             learners: BTreeMap::new(),
             margins: BTreeMap::new(),
             regularizers: BTreeMap::new(),
@@ -195,7 +198,13 @@ impl Registry {
         + Sync
         + 'static,
     ) -> &mut Self {
-        self.apprentices.insert(name.into(), Arc::new(factory));
+        if self
+            .apprentices
+            .insert(name.into(), Arc::new(factory))
+            .is_none()
+        {
+            self.order.push(name.into());
+        }
         self
     }
 
@@ -261,9 +270,9 @@ impl Registry {
         self
     }
 
-    /// The apprentices' names, sorted.
+    /// The apprentices' names, in registration order (the built-ins first).
     pub fn apprentices(&self) -> Vec<&str> {
-        self.apprentices.keys().map(String::as_str).collect()
+        self.order.iter().map(String::as_str).collect()
     }
 
     /// The weak learners' names, sorted.
@@ -408,9 +417,7 @@ mod tests {
     #[test]
     fn the_builtin_names_are_the_documented_ones() {
         let r = Registry::builtin();
-        let mut names = ALGORITHMS.to_vec();
-        names.sort();
-        assert_eq!(r.apprentices(), names);
+        assert_eq!(r.apprentices(), ALGORITHMS);
         assert_eq!(
             r.learners(),
             ["linear", "regression-tree", "stump", "tabular", "tree"]

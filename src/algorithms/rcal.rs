@@ -504,7 +504,7 @@ mod tests {
         );
         let e = err("nope", json!({}));
         assert!(
-            e.starts_with("unknown algorithm `nope` (known: boosted, lspi, rcal"),
+            e.starts_with("unknown algorithm `nope` (known: rcal, boosted"),
             "{e}"
         );
         let e = err("rcal", json!({"step_scale": 0.0}));

@@ -8,11 +8,12 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 
-use rcal::algorithms::{Apprentice, LearnerKind, Rcal, RcalParams, Task};
+use rcal::algorithms::{Apprentice, Task};
 use rcal::boosting::History;
 use rcal::data::{Demonstrations, sample_trajectories};
 use rcal::env::Highway;
 use rcal::policy::{DeterministicPolicy, UniformPolicy};
+use rcal::registry::Registry;
 
 fn bench(c: &mut Criterion) {
     let mdp = Highway::new(0.99).unwrap().sparse();
@@ -40,14 +41,13 @@ fn bench(c: &mut Criterion) {
     let with_random = Demonstrations::new(de.clone(), dr).unwrap();
     let with_many_random = Demonstrations::new(de.clone(), many).unwrap();
     let expert_only = Demonstrations::new(de, vec![]).unwrap();
-    let rcal = Rcal::new(RcalParams {
-        learner: LearnerKind::Tree,
-        ..RcalParams::default()
-    });
-    let boosted = Rcal::boosted(rcal.params().clone());
+    let registry = Registry::builtin();
+    let rcal = registry.rcal("rcal", &Default::default()).unwrap();
+    let boosted = registry.rcal("boosted", &Default::default()).unwrap();
     for (name, demos) in [("1,000", &with_random), ("2,500", &with_many_random)] {
         let mut history = History::default();
-        rcal.fit_observed(&task, demos, &mut history).unwrap();
+        rcal.fit_observed(&task, demos, &mut rcal::rng::seeded(0), &mut history)
+            .unwrap();
         let mean = history.rows.iter().sum::<usize>() as f64 / history.rows.len() as f64;
         eprintln!(
             "rcal, 250 expert + {name} random transitions: {mean:.0} training rows per round"

@@ -316,3 +316,25 @@ mod tests {
         std::fs::remove_dir_all(&d).unwrap();
     }
 }
+
+impl From<OutputError> for crate::base::IoError {
+    /// The same one-line message, in the comparable form the area errors hold.
+    fn from(e: OutputError) -> Self {
+        let (path, kind) = match &e {
+            OutputError::Io { path, source } => (path.clone(), source.kind()),
+            OutputError::NotRegular { path, .. } | OutputError::IsInput { path, .. } => {
+                (path.clone(), io::ErrorKind::InvalidInput)
+            }
+        };
+        let text = e.to_string();
+        let message = text
+            .strip_prefix(&format!("{path}: "))
+            .unwrap_or(&text)
+            .to_string();
+        crate::base::IoError {
+            path,
+            kind,
+            message,
+        }
+    }
+}

@@ -5,7 +5,8 @@
 
 use proptest::prelude::*;
 use rand::SeedableRng;
-use rcal::algorithms::{FittedModel, Task, build};
+use rcal::algorithms::{FittedModel, Task};
+use rcal::registry::build;
 use rcal::data::{Demonstrations, parse_demos, to_jsonl};
 use rcal::mdp::{SparseMdp, format, random::random_sparse};
 

@@ -20,6 +20,7 @@ use std::fmt::Debug;
 use serde::{Deserialize, Serialize};
 
 use super::objective::{PointMasses, RegularizerContext};
+pub use crate::base::sign;
 
 /// A regulariser `W(q) >= 0` of the score function on the `D_P` transitions.
 pub trait Regularizer: Send + Sync + Debug {
@@ -29,18 +30,6 @@ pub trait Regularizer: Send + Sync + Debug {
     /// Add a subgradient of `W` at `q` into `masses`, as point masses on `(state, action)` pairs
     /// of the data. The booster scales them by `lambda`.
     fn subgradient(&self, ctx: &RegularizerContext<'_>, masses: &mut PointMasses<'_>);
-}
-
-/// `sgn(x)`, with `sgn(0) = 0`.
-#[inline]
-pub fn sign(x: f64) -> f64 {
-    if x > 0.0 {
-        1.0
-    } else if x < 0.0 {
-        -1.0
-    } else {
-        0.0
-    }
 }
 
 /// The paper's reward sparsity: `W(q) = 1/N_P sum_j |R_hat_j|`.
@@ -78,29 +67,12 @@ impl Regularizer for NoRegularizer {
     fn subgradient(&self, _ctx: &RegularizerContext<'_>, _masses: &mut PointMasses<'_>) {}
 }
 
-/// A built-in regulariser chosen by name (`"reward-sparsity"`, `"none"`), for parameters read
-/// from JSON or the command line.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum RegularizerKind {
-    /// [`RewardSparsity`] (the default).
-    #[default]
-    RewardSparsity,
-    /// [`NoRegularizer`].
-    None,
-}
-
-impl Regularizer for RegularizerKind {
+/// A regulariser behind a reference (a `&dyn Regularizer` chosen at run time) is a regulariser.
+impl<R: Regularizer + ?Sized> Regularizer for &R {
     fn value(&self, ctx: &RegularizerContext<'_>) -> f64 {
-        match self {
-            RegularizerKind::RewardSparsity => RewardSparsity.value(ctx),
-            RegularizerKind::None => NoRegularizer.value(ctx),
-        }
+        (**self).value(ctx)
     }
     fn subgradient(&self, ctx: &RegularizerContext<'_>, masses: &mut PointMasses<'_>) {
-        match self {
-            RegularizerKind::RewardSparsity => RewardSparsity.subgradient(ctx, masses),
-            RegularizerKind::None => NoRegularizer.subgradient(ctx, masses),
-        }
+        (**self).subgradient(ctx, masses)
     }
 }

@@ -239,7 +239,7 @@ fn configure(args: &ExperimentArgs) -> rcal::Result<(ExperimentConfig, RunOption
 }
 
 /// Run `rcal experiment`.
-pub fn run(args: ExperimentArgs) -> rcal::Result<()> {
+pub fn run(args: ExperimentArgs, registry: &rcal::registry::Registry) -> rcal::Result<()> {
     let (config, options) = configure(&args)?;
     if options.threads == Some(0) {
         return Err(invalid("--threads must be at least 1".into()));
@@ -248,7 +248,9 @@ pub fn run(args: ExperimentArgs) -> rcal::Result<()> {
         rcal::limits::at_most("--threads", t, rcal::limits::MAX_THREADS, "threads")?;
     }
     if args.dry_run {
-        let plan = experiments::Experiment::new(config.clone()).plan()?;
+        let plan = experiments::Experiment::new(config.clone())
+            .with_registry(registry)
+            .plan()?;
         let mut text = serde_json::to_string_pretty(&config).expect("serialises");
         text.push('\n');
         for s in plan.series() {
@@ -273,15 +275,16 @@ pub fn run(args: ExperimentArgs) -> rcal::Result<()> {
             String::new()
         };
         text.push_str(&format!(
-            "{} runs{shard}; output folder {}
-",
+            "{} runs{shard}; output folder {}\n",
             plan.total_runs(),
             options.out.display()
         ));
         return super::print(&text);
     }
     let progress = Progress::default();
-    let summary = experiments::run(&config, &options, &progress)?;
+    let summary = experiments::Experiment::new(config.clone())
+        .with_registry(registry)
+        .run(&options, &progress)?;
     progress.finish(&summary, &options)
 }
 

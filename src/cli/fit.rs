@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::Args;
 use serde_json::{Map, Value};
 
-use rcal::algorithms::{FittedModel, Task, build};
+use rcal::algorithms::{FittedModel, Task};
 use rcal::data::{Demonstrations, read_demos};
 use rcal::evaluation::Evaluator;
 
@@ -102,8 +102,8 @@ fn overrides(args: &FitArgs) -> rcal::Result<Map<String, Value>> {
 }
 
 /// Run `rcal fit`.
-pub fn run_fit(args: FitArgs) -> rcal::Result<()> {
-    let apprentice = build(&args.algorithm, &overrides(&args)?)?;
+pub fn run_fit(args: FitArgs, registry: &rcal::registry::Registry) -> rcal::Result<()> {
+    let apprentice = registry.build(&args.algorithm, &overrides(&args)?)?;
     // Refuse a bad output before the fit, not after it.
     rcal::outfile::check_target(&args.output)?;
     let inputs: Vec<&std::path::Path> = [
@@ -127,8 +127,8 @@ pub fn run_fit(args: FitArgs) -> rcal::Result<()> {
     let task = Task::new(&mdp);
     let mut rng = rcal::rng::seeded(args.seed);
     let model = if args.trace && matches!(args.algorithm.as_str(), "rcal" | "boosted") {
-        let rcal = rcal::algorithms::Rcal::from_overrides(&args.algorithm, &overrides(&args)?)?;
-        rcal.fit_observed(&task, &demos, &mut Trace)?
+        let rcal = registry.rcal(&args.algorithm, &overrides(&args)?)?;
+        rcal.fit_observed(&task, &demos, &mut rng, &mut Trace)?
     } else {
         apprentice.fit(&task, &demos, &mut rng)?
     };

@@ -16,7 +16,6 @@ use std::path::Path;
 use serde::Deserialize;
 
 use super::{DataError, Transition, check_transition};
-use crate::error::{Error, Result};
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -99,14 +98,13 @@ pub fn read_demos(
     path: impl AsRef<Path>,
     num_states: usize,
     num_actions: usize,
-) -> Result<Vec<Transition>> {
+) -> Result<Vec<Transition>, DataError> {
     let path = path.as_ref();
-    let text = crate::limits::read_text(path, crate::limits::MAX_FILE_BYTES)?;
-    parse_demos(&text, num_states, num_actions).map_err(|e| {
-        Error::Data(DataError::InFile {
-            path: path.display().to_string(),
-            source: Box::new(e),
-        })
+    let text = crate::limits::read_text(path, crate::limits::MAX_FILE_BYTES)
+        .map_err(|e| DataError::Io(e.into()))?;
+    parse_demos(&text, num_states, num_actions).map_err(|e| DataError::InFile {
+        path: path.display().to_string(),
+        source: Box::new(e),
     })
 }
 
@@ -134,11 +132,11 @@ pub fn write_transition(out: &mut dyn std::io::Write, t: &Transition) -> std::io
 
 /// Write the transitions to `path` as JSON Lines, safely ([`crate::outfile`]: a temporary file
 /// renamed over a regular file only).
-pub fn write_demos(path: impl AsRef<Path>, transitions: &[Transition]) -> Result<()> {
+pub fn write_demos(path: impl AsRef<Path>, transitions: &[Transition]) -> Result<(), DataError> {
     crate::outfile::write_with(path, |w| {
         transitions.iter().try_for_each(|t| write_transition(w, t))
-    })?;
-    Ok(())
+    })
+    .map_err(|e| DataError::Io(e.into()))
 }
 
 #[cfg(test)]

@@ -6,12 +6,12 @@ use serde_json::{Map, Value};
 
 use super::ExperimentError;
 use super::config::{ExperimentConfig, Shard, fnv1a};
-use crate::algorithms::Apprentice;
 use crate::error::{Error, Result};
 use crate::limits;
+use crate::model::Apprentice;
 
 /// The function that makes an algorithm from its name and parameter overrides, as
-/// [`build`](crate::algorithms::build) does.
+/// [`build`](crate::registry::build) does.
 pub type Builder<'a> = dyn Fn(&str, &Map<String, Value>) -> Result<Box<dyn Apprentice>> + Sync + 'a;
 
 /// Which selected algorithms a parameter key (override or sweep) applies to.
@@ -141,18 +141,20 @@ fn applicability(
     swept: bool,
     values: &[Value],
     defaults: &[(String, Map<String, Value>)],
+    bases: &[Map<String, Value>],
     build: &Builder<'_>,
 ) -> Result<Applicability> {
     let mut algorithms = Vec::new();
     let mut fixed = Vec::new();
     let mut refusal = None;
-    for (name, params) in defaults {
+    for ((name, params), base) in defaults.iter().zip(bases) {
         let Some(default) = params.get(key) else {
             continue;
         };
         let mut failures = Vec::new();
         for v in values {
-            let one = Map::from_iter([(key.to_string(), v.clone())]);
+            let mut one = base.clone();
+            one.insert(key.to_string(), v.clone());
             if let Err(e) = build(name, &one) {
                 failures.push((v, e));
             }
@@ -241,12 +243,28 @@ impl Plan {
         limits::product(&grid, limits::MAX_RUNS, "series")?;
         let empty = Map::new();
         let mut keys_of = Vec::with_capacity(config.algorithms.len());
+        let mut bases = Vec::with_capacity(config.algorithms.len());
         for name in &config.algorithms {
-            let defaults = match build(name, &empty)?.parameters() {
+            let object = |a: Box<dyn Apprentice>| match a.parameters() {
                 Value::Object(m) => m,
                 _ => Map::new(),
             };
+            let plain = object(build(name, &empty)?);
+            // The overrides that choose a part by name (`learner`, `regularizer`, ... : a
+            // string value of one of the algorithm's parameters) bring the part's options with
+            // them: the algorithm's parameters are those it has with these overrides.
+            let base: Map<String, Value> = config
+                .overrides
+                .iter()
+                .filter(|(k, v)| plain.contains_key(*k) && v.is_string())
+                .map(|(k, v)| (k.clone(), v.clone()))
+                .collect();
+            let defaults = match build(name, &base) {
+                Ok(a) if !base.is_empty() => object(a),
+                _ => plain,
+            };
             keys_of.push((name.clone(), defaults));
+            bases.push(base);
         }
         let mut applies = Vec::new();
         let keys = config
@@ -255,7 +273,7 @@ impl Plan {
             .map(|(k, v)| (k, false, std::slice::from_ref(v)))
             .chain(config.sweeps.iter().map(|s| (&s.key, true, &s.values[..])));
         for (key, swept, values) in keys {
-            let a = applicability(key, swept, values, &keys_of, build)?;
+            let a = applicability(key, swept, values, &keys_of, &bases, build)?;
             applies.push(a);
         }
         let applies_to = |name: &str, key: &str| {
@@ -404,7 +422,7 @@ mod tests {
             .iter()
             .map(|(k, v)| (k.to_string(), v.clone()))
             .collect();
-        let plan = Plan::new(&config, &crate::algorithms::build).unwrap();
+        let plan = Plan::new(&config, &crate::registry::build).unwrap();
         plan.variants
             .iter()
             .map(|v| (v.series.algorithm.clone(), v.parameters["features"].clone()))

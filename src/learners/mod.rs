@@ -21,7 +21,7 @@
 //! are the project's (`algorithms.md`) for the paper's weak learner: split nodes of at least 10
 //! rows, leaves of at least 1 row, no depth cap. [`MultiClassTree`] is the same grower as a plain multi-class classifier
 //! of state features (no action input), for the "classification tree" baseline; its
-//! [`MultiClassTreeModel`] is a [`Scorer`](crate::algorithms::Scorer) (`"multiclass_tree"`).
+//! [`MultiClassTreeModel`] is a [`Scorer`](crate::model::Scorer) (`"multiclass_tree"`).
 //!
 //! A new weak learner implements [`WeakLearner`] and its model [`WeakModel`] under its own
 //! typetag name (see `examples/custom_learner.rs`).
@@ -267,5 +267,13 @@ pub trait WeakLearner: Send + Sync + Debug {
     fn is_classifier(&self) -> bool;
 
     /// Fit the rows. Implementations call [`Rows::validate`] (or check as much) first.
-    fn fit(&self, rows: &Rows<'_>) -> Result<Self::Model, LearnerError>;
+    ///
+    /// `rng` is the run's random stream (the booster passes the stream its caller gave it), so
+    /// a randomised learner (subsampled rows, random splits, random projections) draws from it
+    /// and stays reproducible from the run's seed; a deterministic learner ignores it.
+    fn fit(
+        &self,
+        rows: &Rows<'_>,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<Self::Model, LearnerError>;
 }

@@ -65,7 +65,6 @@ use ndarray::Array2;
 use serde::de::{self, DeserializeSeed, IgnoredAny, MapAccess, SeqAccess, Visitor};
 
 use super::{Duplicates, MdpError, SparseMdp, SparseMdpBuilder};
-use crate::error::Error;
 
 /// The value of the `format` field.
 pub const FORMAT: &str = "rcal-mdp/1";
@@ -184,14 +183,15 @@ pub fn to_string(mdp: &SparseMdp) -> String {
     out
 }
 
-/// Read an MDP file. Errors name the file: [`Error::Io`] when it cannot be read,
-/// [`Error::MdpFile`] when its content is rejected.
-pub fn load(path: impl AsRef<Path>) -> Result<SparseMdp, Error> {
+/// Read an MDP file. Errors name the file: [`MdpError::Io`] when it cannot be read,
+/// [`MdpError::InFile`] when its content is rejected.
+pub fn load(path: impl AsRef<Path>) -> Result<SparseMdp, MdpError> {
     let path = path.as_ref();
-    let text = crate::limits::read_text(path, crate::limits::MAX_FILE_BYTES)?;
-    from_str(&text).map_err(|source| Error::MdpFile {
+    let text = crate::limits::read_text(path, crate::limits::MAX_FILE_BYTES)
+        .map_err(|e| MdpError::Io(e.into()))?;
+    from_str(&text).map_err(|source| MdpError::InFile {
         path: path.display().to_string(),
-        source,
+        source: Box::new(source),
     })
 }
 
@@ -199,9 +199,8 @@ pub fn load(path: impl AsRef<Path>) -> Result<SparseMdp, Error> {
 /// same directory, which is then renamed over `path`, so a failed save leaves no partial file
 /// (and any previous file intact); a `path` that is a link, a directory or a special file is
 /// refused. Errors name `path`.
-pub fn save(mdp: &SparseMdp, path: impl AsRef<Path>) -> Result<(), Error> {
-    crate::outfile::write(path, to_string(mdp).as_bytes())?;
-    Ok(())
+pub fn save(mdp: &SparseMdp, path: impl AsRef<Path>) -> Result<(), MdpError> {
+    crate::outfile::write(path, to_string(mdp).as_bytes()).map_err(|e| MdpError::Io(e.into()))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1398,7 +1397,7 @@ mod tests {
             format!("{}: `gamma` = 1.5: must be in [0, 1)", path.display())
         );
         let e = load(dir.join("absent.json")).unwrap_err();
-        assert!(matches!(e, Error::Read(_)), "{e}");
+        assert!(matches!(e, MdpError::Io(_)), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

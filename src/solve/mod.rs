@@ -23,8 +23,7 @@ use serde::{Deserialize, Serialize};
 use crate::mdp::SparseMdp;
 use crate::params::{ParamError, ParamGuard};
 
-/// Relative tolerance of the tie rule: `1e-9 * max(1, |max|)`.
-pub const TIE_TOLERANCE: f64 = 1e-9;
+pub use crate::base::{TIE_TOLERANCE, argmax_lowest, argmax_lowest_scaled, tie_tolerance};
 
 /// A solver failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -98,45 +97,6 @@ fn check_scale(rewards: &[f64], gamma: f64) -> Result<(), SolveError> {
             bound,
         })
     }
-}
-
-/// The index of the largest value, ties (within `1e-9 * max(1, |max|)`) to the lowest index.
-///
-/// NaN values are never chosen unless every value is NaN (then 0). Panics on an empty slice.
-pub fn argmax_lowest(values: &[f64]) -> usize {
-    let max = values
-        .iter()
-        .copied()
-        .filter(|v| !v.is_nan())
-        .fold(f64::NEG_INFINITY, f64::max);
-    if max == f64::NEG_INFINITY && values.iter().all(|v| v.is_nan()) {
-        return 0;
-    }
-    let tol = TIE_TOLERANCE * max.abs().max(1.0);
-    values.iter().position(|&v| v >= max - tol).unwrap_or(0)
-}
-
-/// The index of the largest value, ties to the lowest index within
-/// `1e-9 * max(1, min(|max|, scale))`: [`argmax_lowest`] with the size of the values capped at
-/// `scale`. The solvers pass [`tie_scale`], the spread of the MDP's values, so that a large
-/// common offset of the values (rewards `1e9` and `1e9 + 1`) never widens the tolerance enough
-/// to tie a suboptimal action.
-pub fn argmax_lowest_scaled(values: &[f64], scale: f64) -> usize {
-    let max = values
-        .iter()
-        .copied()
-        .filter(|v| !v.is_nan())
-        .fold(f64::NEG_INFINITY, f64::max);
-    if max == f64::NEG_INFINITY && values.iter().all(|v| v.is_nan()) {
-        return 0;
-    }
-    let tol = tie_tolerance(max, scale);
-    values.iter().position(|&v| v >= max - tol).unwrap_or(0)
-}
-
-/// `1e-9 * max(1, min(|value|, scale))`.
-fn tie_tolerance(value: f64, scale: f64) -> f64 {
-    TIE_TOLERANCE * value.abs().min(scale).max(1.0)
 }
 
 /// The spread of the values of `mdp`, `(max R - min R) / (1 - gamma)`: every difference between

@@ -57,7 +57,7 @@ use super::features::{Features, sparse_dot};
 use crate::data::{DataError, check_transition};
 use crate::error::Result;
 use crate::params::{self, ParamError, ParamGuard};
-use crate::solve::argmax_lowest;
+use crate::base::argmax_lowest;
 use lstdq::System;
 use woodbury::Dense;
 

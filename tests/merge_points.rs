@@ -4,13 +4,14 @@
 //! baseline and the regression learners, which the change does not touch, are pinned at their
 //! defaults.
 
-use rcal::algorithms::{Task, build};
+use rcal::algorithms::Task;
 use rcal::env::GarnetParams;
 use rcal::evaluation::Evaluator;
 use rcal::experiments::{
     Environment, ExperimentConfig, ExperimentKind, Preset, StandardEnvironment, dataset,
 };
 use rcal::policy::DeterministicPolicy;
+use rcal::registry::build;
 use serde_json::{Value, json};
 
 fn fnv1a(bytes: &[u8]) -> u64 {

@@ -17,10 +17,11 @@ use serde::de::Error as _;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use serde_json::Value;
 
-use super::{Apprentice, FittedModel, Task, parse_params};
 use crate::data::Demonstrations;
 use crate::error::Result;
 use crate::learners::{MultiClassTree, TreeParams};
+use crate::mdp::Task;
+use crate::model::{Apprentice, FittedModel, parse_params};
 use crate::params::{ParamError, ParamGuard};
 
 /// The parameters of [`TreeClassifier`]: the shared tree options ([`TreeParams`], but for
@@ -172,9 +173,9 @@ fn expert_rows(demos: &Demonstrations, merge: bool) -> (Vec<(usize, usize)>, Opt
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::algorithms::build;
     use crate::data::Transition;
     use crate::mdp::{Duplicates, SparseMdpBuilder};
+    use crate::registry::build;
     use serde_json::json;
 
     #[test]

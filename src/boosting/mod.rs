@@ -72,20 +72,21 @@ mod regularizer;
 mod steps;
 
 pub use ensemble::Ensemble;
-pub use margin::{Margin, MarginKind, UnitMargin, ZeroMargin};
+pub use margin::{Margin, UnitMargin, ZeroMargin};
 pub use objective::{
     CANCELLATION_TOLERANCE, DataPoints, Objective, PointMasses, PointScores, RegularizerContext,
     Stats, Subgradient,
 };
-pub use regularizer::{NoRegularizer, Regularizer, RegularizerKind, RewardSparsity, sign};
+pub use regularizer::{NoRegularizer, Regularizer, RewardSparsity, sign};
 pub use steps::{Constant, Harmonic, PowerDecay, StepSize};
 
 use ndarray::ArrayView2;
+use rand::RngCore;
 use serde::{Deserialize, Serialize};
 
-use crate::algorithms::Task;
 use crate::data::{DataError, Demonstrations};
 use crate::learners::{LearnerError, Rows, WeakLearner, WeakModel};
+use crate::mdp::Task;
 use crate::params::{ParamError, ParamGuard};
 
 /// A boosting run failed.
@@ -167,7 +168,7 @@ impl Default for BoostParams {
 impl ParamGuard for BoostParams {
     fn check(&self) -> Result<(), ParamError> {
         crate::params::non_negative("lambda", self.lambda)?;
-        crate::params::at_least_one("rounds", self.rounds)?;
+        crate::params::count_at_most("rounds", self.rounds, crate::limits::MAX_ROUNDS)?;
         if let Some(g) = self.gamma {
             crate::params::discount("gamma", g)?;
         }
@@ -240,12 +241,16 @@ impl Observer for History {
 ///
 /// ```no_run
 /// # use rcal::boosting::{Booster, RewardSparsity, Harmonic, UnitMargin};
-/// # fn demo<L: rcal::learners::WeakLearner>(learner: L, task: &rcal::algorithms::Task<'_>,
+/// # fn demo<L: rcal::learners::WeakLearner>(learner: L, task: &rcal::mdp::Task<'_>,
 /// #         demos: &rcal::data::Demonstrations) -> Result<(), rcal::boosting::BoostError> {
 /// let booster = Booster::new(learner).lambda(0.1).rounds(30); // the paper's defaults
-/// let ensemble = booster.fit(task, demos)?;
+/// let ensemble = booster.fit(task, demos, &mut rcal::rng::seeded(0))?;
+/// let policy = ensemble.policy(task); // greedy in q_T, ties to the lowest action
 /// # Ok(()) }
 /// ```
+///
+/// A booster is also an [`Apprentice`](crate::model::Apprentice) (when its parts serialise, for
+/// the parameters it reports), so the experiments and user code can run it like any algorithm.
 #[derive(Debug, Clone)]
 pub struct Booster<L, M = UnitMargin, R = RewardSparsity, S = Harmonic> {
     /// The weak learner.
@@ -350,9 +355,15 @@ where
         }
     }
 
-    /// Boost on `demos` in `task`; see [`fit_observed`](Self::fit_observed).
-    pub fn fit(&self, task: &Task<'_>, demos: &Demonstrations) -> Result<Ensemble, BoostError> {
-        self.fit_observed(task, demos, &mut ())
+    /// Boost on `demos` in `task`, the weak learner drawing from `rng` (the run's random
+    /// stream); see [`fit_observed`](Self::fit_observed).
+    pub fn fit(
+        &self,
+        task: &Task<'_>,
+        demos: &Demonstrations,
+        rng: &mut dyn RngCore,
+    ) -> Result<Ensemble, BoostError> {
+        self.fit_observed(task, demos, rng, &mut ())
     }
 
     /// Boost on `demos` in `task`, reporting each round to `observer`.
@@ -364,6 +375,7 @@ where
         &self,
         task: &Task<'_>,
         demos: &Demonstrations,
+        rng: &mut dyn RngCore,
         observer: &mut dyn Observer,
     ) -> Result<Ensemble, BoostError> {
         self.params.check()?;
@@ -395,7 +407,7 @@ where
         let mut terms: Vec<(f64, Box<dyn WeakModel>)> = Vec::with_capacity(self.params.rounds);
         let (mut features, mut actions, mut targets, mut weights) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        let mut buf = vec![0.0; na];
+        let mut k_all = vec![0.0; np * na];
         for round in 0..self.params.rounds {
             let step = self.steps.step(round);
             if !(step.is_finite() && step > 0.0) {
@@ -441,21 +453,20 @@ where
             };
             let model = self
                 .learner
-                .fit(&rows)
+                .fit(&rows, rng)
                 .map_err(|source| BoostError::Learner { round, source })?;
-            for p in 0..np {
-                model.predict_actions(points.features(p), &mut buf);
-                for (a, (qa, &k)) in q[p * na..(p + 1) * na].iter_mut().zip(&buf).enumerate() {
-                    if !k.is_finite() {
-                        return Err(BoostError::Model {
-                            round,
-                            state: points.state(p),
-                            action: a,
-                            value: k,
-                        });
-                    }
-                    *qa -= step * k;
+            // Every point at once: the trees walk their rows down together.
+            model.predict_rows(points.feature_rows(), &mut k_all);
+            for (c, (qa, &k)) in q.iter_mut().zip(&k_all).enumerate() {
+                if !k.is_finite() {
+                    return Err(BoostError::Model {
+                        round,
+                        state: points.state(c / na),
+                        action: c % na,
+                        value: k,
+                    });
                 }
+                *qa -= step * k;
             }
             terms.push((step, Box::new(model)));
             grad.clear();
@@ -470,6 +481,53 @@ where
             });
         }
         Ok(Ensemble::new(na, dim, terms))
+    }
+}
+
+/// The booster as an algorithm: `name()` is `"rcal"` (`"boosted"` when `lambda = 0`), the
+/// parameters are `lambda`, `rounds`, `gamma` and each part serialised under `learner`, `margin`,
+/// `regularizer`, `steps`.
+impl<L, M, R, S> crate::model::Apprentice for Booster<L, M, R, S>
+where
+    L: WeakLearner + Serialize,
+    M: Margin + Serialize,
+    R: Regularizer + Serialize,
+    S: StepSize + Serialize,
+{
+    fn name(&self) -> &str {
+        if self.params.lambda == 0.0 {
+            "boosted"
+        } else {
+            "rcal"
+        }
+    }
+
+    fn parameters(&self) -> serde_json::Value {
+        let part = |v: Result<serde_json::Value, serde_json::Error>| v.unwrap_or_default();
+        serde_json::json!({
+            "lambda": self.params.lambda,
+            "rounds": self.params.rounds,
+            "gamma": self.params.gamma,
+            "learner": part(serde_json::to_value(&self.learner)),
+            "margin": part(serde_json::to_value(&self.margin)),
+            "regularizer": part(serde_json::to_value(&self.regularizer)),
+            "steps": part(serde_json::to_value(&self.steps)),
+        })
+    }
+
+    fn fit(
+        &self,
+        task: &Task<'_>,
+        demos: &Demonstrations,
+        rng: &mut dyn RngCore,
+    ) -> crate::Result<crate::model::FittedModel> {
+        let ensemble = Booster::fit(self, task, demos, rng)?;
+        Ok(crate::model::FittedModel::new(
+            crate::model::Apprentice::name(self),
+            crate::model::Apprentice::parameters(self),
+            task,
+            Box::new(ensemble),
+        ))
     }
 }
 

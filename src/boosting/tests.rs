@@ -143,7 +143,7 @@ fn subgradient_matches_finite_differences() {
         })
         .collect();
     let demos = Demonstrations::new(expert, extra).unwrap();
-    for (lambda, margin) in [(0.7, MarginKind::Unit), (2.0, MarginKind::Zero)] {
+    for (lambda, margin) in [(0.7, &UnitMargin as &dyn Margin), (2.0, &ZeroMargin)] {
         let obj = Objective::new(&task, &demos, &margin, &RewardSparsity, lambda, 0.9).unwrap();
         let n = obj.points().len() * 3;
         for trial in 0..5 {
@@ -185,7 +185,11 @@ impl WeakLearner for Recorder {
     fn is_classifier(&self) -> bool {
         self.inner.classifier
     }
-    fn fit(&self, rows: &Rows<'_>) -> Result<TabularModel, LearnerError> {
+    fn fit(
+        &self,
+        rows: &Rows<'_>,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<TabularModel, LearnerError> {
         let r = (0..rows.len())
             .map(|i| {
                 (
@@ -197,7 +201,7 @@ impl WeakLearner for Recorder {
             })
             .collect();
         self.rows.lock().unwrap().push(r);
-        self.inner.fit(rows)
+        self.inner.fit(rows, rng)
     }
 }
 
@@ -226,7 +230,9 @@ fn rows_carry_the_papers_weights_for_classifiers_and_regressors() {
         })
         .rounds(1)
         .merge_points(merge);
-        booster.fit(&task, &demos).unwrap();
+        booster
+            .fit(&task, &demos, &mut crate::rng::seeded(0))
+            .unwrap();
         let rows = booster.learner.rows.lock().unwrap()[0].clone();
         let mut got: Vec<_> = rows.iter().map(|(f, a, t, w)| (f[0], *a, *t, *w)).collect();
         got.sort_by(|x, y| x.partial_cmp(y).unwrap());
@@ -289,7 +295,7 @@ fn a_tabular_regressor_round_is_an_exact_subgradient_step() {
     let mut seen = LastScores::default();
     Booster::new(TabularLearner::regressor())
         .rounds(1)
-        .fit_observed(&task, &demos, &mut seen)
+        .fit_observed(&task, &demos, &mut crate::rng::seeded(0), &mut seen)
         .unwrap();
     // q_1 = q_0 - xi_0 * N_E * g with xi_0 = 1, N_E = 4, at every cell of every data point
     for (s, row) in &seen.0 {
@@ -322,7 +328,7 @@ fn the_cache_equals_the_ensemble_bit_for_bit_and_the_model_round_trips() {
     let mut seen = LastScores::default();
     let ens = Booster::new(TabularLearner::classifier())
         .rounds(7)
-        .fit_observed(&task, &demos, &mut seen)
+        .fit_observed(&task, &demos, &mut crate::rng::seeded(0), &mut seen)
         .unwrap();
     assert_eq!(ens.len(), 7);
     let json = serde_json::to_string(&ens).unwrap();
@@ -340,6 +346,51 @@ fn the_cache_equals_the_ensemble_bit_for_bit_and_the_model_round_trips() {
 }
 
 #[test]
+fn tree_ensembles_score_in_batches_exactly_as_state_by_state() {
+    // The booster's cache and `scores_all` walk all rows through each tree at once; both must
+    // equal the one-state-at-a-time sums of `scores_into` bit for bit.
+    use crate::algorithms::Scorer;
+    use crate::learners::ClassificationTree;
+    let (ns, na) = (40, 4);
+    let mdp = random_mdp(ns, na, 0.9, 11);
+    let task = Task::new(&mdp);
+    let mut rng = seeded(12);
+    let transitions: Vec<_> = (0..150)
+        .map(|k| {
+            let s = rng.random_range(0..ns);
+            let a = rng.random_range(0..na);
+            t(
+                0,
+                k,
+                s,
+                a,
+                crate::mdp::Mdp::sample_next(&mdp, s, a, &mut rng),
+            )
+        })
+        .collect();
+    let (de, rest) = transitions.split_at(50);
+    let demos = Demonstrations::new(de.to_vec(), rest.to_vec()).unwrap();
+    let mut seen = LastScores::default();
+    let ens = Booster::new(ClassificationTree::default())
+        .rounds(12)
+        .fit_observed(&task, &demos, &mut crate::rng::seeded(0), &mut seen)
+        .unwrap();
+    let features = task.features();
+    let mut all = vec![0.0; ns * na];
+    ens.scores_all(features.view(), &mut all);
+    let mut out = vec![0.0; na];
+    for s in 0..ns {
+        ens.scores_into(features.row(s).as_slice().unwrap(), &mut out);
+        assert_eq!(out, all[s * na..(s + 1) * na], "state {s}");
+    }
+    assert!(!seen.0.is_empty());
+    for (s, row) in &seen.0 {
+        ens.scores_into(features.row(*s).as_slice().unwrap(), &mut out);
+        assert_eq!(&out, row, "state {s}");
+    }
+}
+
+#[test]
 fn zero_lambda_is_boosted_classification() {
     let (mdp, demos) = small_problem();
     let task = Task::new(&mdp);
@@ -347,13 +398,15 @@ fn zero_lambda_is_boosted_classification() {
         .lambda(0.0)
         .rounds(6);
     let b = a.clone().with_regularizer(NoRegularizer);
-    let ja = serde_json::to_string(&a.fit(&task, &demos).unwrap()).unwrap();
-    let jb = serde_json::to_string(&b.fit(&task, &demos).unwrap()).unwrap();
+    let ja =
+        serde_json::to_string(&a.fit(&task, &demos, &mut crate::rng::seeded(0)).unwrap()).unwrap();
+    let jb =
+        serde_json::to_string(&b.fit(&task, &demos, &mut crate::rng::seeded(0)).unwrap()).unwrap();
     assert_eq!(ja, jb);
     // and lambda > 0 changes the model here (the reward term has mass from round 1)
     let c = a.clone().lambda(1.0);
     assert_ne!(
-        serde_json::to_string(&c.fit(&task, &demos).unwrap()).unwrap(),
+        serde_json::to_string(&c.fit(&task, &demos, &mut crate::rng::seeded(0)).unwrap()).unwrap(),
         ja
     );
 }
@@ -363,20 +416,32 @@ fn bad_parameters_and_data_are_refused() {
     let (mdp, demos) = small_problem();
     let task = Task::new(&mdp);
     let b = Booster::new(TabularLearner::classifier());
-    let e = b.clone().lambda(-1.0).fit(&task, &demos).unwrap_err();
+    let e = b
+        .clone()
+        .lambda(-1.0)
+        .fit(&task, &demos, &mut crate::rng::seeded(0))
+        .unwrap_err();
     assert!(e.to_string().contains("`lambda` = -1"), "{e}");
-    let e = b.clone().rounds(0).fit(&task, &demos).unwrap_err();
+    let e = b
+        .clone()
+        .rounds(0)
+        .fit(&task, &demos, &mut crate::rng::seeded(0))
+        .unwrap_err();
     assert!(e.to_string().contains("`rounds` = 0"), "{e}");
-    let e = b.clone().gamma(Some(1.0)).fit(&task, &demos).unwrap_err();
+    let e = b
+        .clone()
+        .gamma(Some(1.0))
+        .fit(&task, &demos, &mut crate::rng::seeded(0))
+        .unwrap_err();
     assert!(e.to_string().contains("`gamma` = 1"), "{e}");
     let e = b
         .clone()
         .with_steps(Constant(f64::NAN))
-        .fit(&task, &demos)
+        .fit(&task, &demos, &mut crate::rng::seeded(0))
         .unwrap_err();
     assert!(matches!(e, BoostError::Step { round: 0, .. }), "{e}");
     let bad = Demonstrations::new(vec![t(0, 0, 0, 5, 1)], vec![]).unwrap();
-    let e = b.fit(&task, &bad).unwrap_err();
+    let e = b.fit(&task, &bad, &mut crate::rng::seeded(0)).unwrap_err();
     assert_eq!(
         e.to_string(),
         "transition 0: action 5 is out of range (there are 3)"
@@ -394,7 +459,7 @@ fn a_stationary_point_stops_early() {
     let ens = Booster::new(TabularLearner::classifier())
         .with_margin(ZeroMargin)
         .lambda(0.0)
-        .fit_observed(&task, &demos, &mut h)
+        .fit_observed(&task, &demos, &mut crate::rng::seeded(0), &mut h)
         .unwrap();
     assert!(ens.is_empty());
     assert_eq!(h.stationary, Some(0));
@@ -422,7 +487,7 @@ fn a_mass_outside_the_data_is_an_error() {
     let demos = Demonstrations::new(vec![t(0, 0, 0, 1, 1)], vec![]).unwrap();
     let e = Booster::new(TabularLearner::classifier())
         .with_regularizer(Stray)
-        .fit(&task, &demos)
+        .fit(&task, &demos, &mut crate::rng::seeded(0))
         .unwrap_err();
     assert!(
         e.to_string()
@@ -460,9 +525,21 @@ fn tree_models_score_all_actions_in_one_descent_like_one_by_one() {
         weights: &weights,
     };
     let models: Vec<Box<dyn WeakModel>> = vec![
-        Box::new(ClassificationTree::default().fit(&rows).unwrap()),
-        Box::new(RegressionTree::default().fit(&rows).unwrap()),
-        Box::new(Stump::default().fit(&rows).unwrap()),
+        Box::new(
+            ClassificationTree::default()
+                .fit(&rows, &mut crate::rng::seeded(0))
+                .unwrap(),
+        ),
+        Box::new(
+            RegressionTree::default()
+                .fit(&rows, &mut crate::rng::seeded(0))
+                .unwrap(),
+        ),
+        Box::new(
+            Stump::default()
+                .fit(&rows, &mut crate::rng::seeded(0))
+                .unwrap(),
+        ),
     ];
     let mut out = [0.0; 7];
     for m in &models {
@@ -488,7 +565,11 @@ impl WeakLearner for TreeRecorder {
     fn is_classifier(&self) -> bool {
         true
     }
-    fn fit(&self, rows: &Rows<'_>) -> Result<Self::Model, LearnerError> {
+    fn fit(
+        &self,
+        rows: &Rows<'_>,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<Self::Model, LearnerError> {
         let r = (0..rows.len())
             .map(|i| {
                 (
@@ -499,7 +580,7 @@ impl WeakLearner for TreeRecorder {
                 )
             })
             .collect();
-        let model = self.inner.fit(rows)?;
+        let model = self.inner.fit(rows, rng)?;
         self.rounds
             .lock()
             .unwrap()
@@ -545,7 +626,9 @@ fn the_literal_training_set_has_one_row_per_point_mass() {
             .rounds(2)
             .merge_points(merge);
         let mut scores = AllScores::default();
-        booster.fit_observed(&task, &demos, &mut scores).unwrap();
+        booster
+            .fit_observed(&task, &demos, &mut crate::rng::seeded(0), &mut scores)
+            .unwrap();
         let rounds = booster.learner.rounds.into_inner().unwrap();
         (rounds, scores.0)
     };

@@ -113,7 +113,7 @@ impl GarnetArgs {
     }
 
     fn build(&self) -> rcal::Result<Garnet> {
-        Garnet::new(&self.params(), self.seed)
+        Ok(Garnet::new(&self.params(), self.seed)?)
     }
 }
 
@@ -125,7 +125,7 @@ pub fn run(command: EnvCommand) -> rcal::Result<()> {
                 ExportEnv::Highway { args, output } => (Highway::new(args.gamma)?.sparse(), output),
                 ExportEnv::Garnet { args, output } => (args.build()?.into_sparse(), output),
             };
-            rcal::mdp::format::save(&mdp, &output)
+            Ok(rcal::mdp::format::save(&mdp, &output)?)
         }
         EnvCommand::Info { env } => {
             let line = match env {
@@ -149,8 +149,7 @@ pub fn run(command: EnvCommand) -> rcal::Result<()> {
                     info
                 }
             };
-            println!("{line}");
-            Ok(())
+            super::print_line(line)
         }
     }
 }
@@ -161,10 +160,11 @@ fn describe(mdp: &SparseMdp) -> rcal::Result<Value> {
     let uniform = solve::uniform_weights(mdp);
     let random_value = evaluator.stochastic_mean_value(&uniform)?;
     let expert_value = evaluator.expert_value();
-    let random_t = if expert_value == 0.0 {
-        Value::Null
+    // The criterion of algorithms.md (`null` where it is undefined).
+    let random_t = if evaluator.criterion_defined() {
+        json!((expert_value - random_value) / expert_value.abs())
     } else {
-        json!((expert_value - random_value) / expert_value)
+        Value::Null
     };
     Ok(json!({
         "num_states": mdp.num_states(),

@@ -41,7 +41,7 @@ pub struct ExperimentArgs {
     #[arg(long)]
     rounds: Option<usize>,
     /// The regularisation weight (sets `lambda` on every algorithm that has it: RCAL).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     lambda: Option<f64>,
     /// Set any algorithm parameter, KEY=VALUE (repeatable), on every algorithm that has it.
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -52,7 +52,7 @@ pub struct ExperimentArgs {
     #[arg(long, value_name = "KEY=VALUES")]
     sweep: Vec<String>,
     /// The discount factor of the MDPs [0.99].
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     gamma: Option<f64>,
     /// The seed every random stream derives from [0].
     #[arg(long)]
@@ -69,12 +69,15 @@ pub struct ExperimentArgs {
     /// configuration; rerunning the same command resumes it.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Worker threads [all cores].
+    /// Worker threads [SLURM_CPUS_PER_TASK in a Slurm job, else all cores].
     #[arg(long)]
     threads: Option<usize>,
     /// Run only shard I of N (I/N, 1-based); merge the shards' folders with `rcal summarize`.
+    /// `auto`: in a Slurm array job `sbatch --array=1-N`, the task's shard (I from
+    /// SLURM_ARRAY_TASK_ID, N from SLURM_ARRAY_TASK_COUNT); `auto/N` to rerun some shards of N
+    /// (`sbatch --array=3,5`).
     #[arg(long, value_parser = parse_shard)]
-    shard: Option<Shard>,
+    shard: Option<ShardArg>,
     /// Print the plan (series, runs, what each parameter applies to) and stop.
     #[arg(long)]
     dry_run: bool,
@@ -90,6 +93,18 @@ pub struct SummarizeArgs {
     /// when only one is given].
     #[arg(long)]
     out: Option<PathBuf>,
+    /// The number of shards the folders came from: the list of missing runs then says which
+    /// shard (I/N) each belongs to, to rerun just those.
+    #[arg(long)]
+    shards: Option<usize>,
+}
+
+/// `--shard`: a given shard, or the Slurm array task's.
+#[derive(Debug, Clone, Copy)]
+enum ShardArg {
+    Given(Shard),
+    /// `auto` (`None`) or `auto/N`.
+    Slurm(Option<usize>),
 }
 
 fn parse_kind(s: &str) -> Result<ExperimentKind, String> {
@@ -100,9 +115,25 @@ fn parse_preset(s: &str) -> Result<Preset, String> {
     s.parse()
         .map_err(|e: experiments::ExperimentError| e.to_string())
 }
-fn parse_shard(s: &str) -> Result<Shard, String> {
+fn parse_shard(s: &str) -> Result<ShardArg, String> {
+    if s == "auto" {
+        return Ok(ShardArg::Slurm(None));
+    }
+    if let Some(n) = s.strip_prefix("auto/") {
+        return match n.trim().parse::<usize>() {
+            Ok(n) if n >= 1 => Ok(ShardArg::Slurm(Some(n))),
+            _ => Err(format!(
+                "shard `{s}`: expected auto/N with N >= 1 shards (for example auto/8)"
+            )),
+        };
+    }
     s.parse()
-        .map_err(|e: experiments::ExperimentError| e.to_string())
+        .map(ShardArg::Given)
+        .map_err(|e: experiments::ExperimentError| format!("{e} (or `auto` in a Slurm array job)"))
+}
+
+fn slurm_env(name: &str) -> Option<String> {
+    std::env::var(name).ok()
 }
 
 fn invalid(message: String) -> rcal::Error {
@@ -178,7 +209,7 @@ fn configure(args: &ExperimentArgs) -> rcal::Result<(ExperimentConfig, RunOption
         set("rounds", Value::from(r), "--rounds")?;
     }
     if let Some(l) = args.lambda {
-        set("lambda", Value::from(l), "--lambda")?;
+        set("lambda", super::select::finite("--lambda", l)?, "--lambda")?;
     }
     for s in &args.set {
         let (k, v) = experiments::parse_assignment(s, "--set")?;
@@ -195,32 +226,44 @@ fn configure(args: &ExperimentArgs) -> rcal::Result<(ExperimentConfig, RunOption
         }
         PathBuf::from("results").join(name)
     });
+    let shard = match args.shard {
+        None => Shard::ALL,
+        Some(ShardArg::Given(s)) => s,
+        Some(ShardArg::Slurm(count)) => experiments::shard_from_slurm(&slurm_env, count)?,
+    };
+    let threads = match args.threads {
+        Some(t) => Some(t),
+        None => experiments::cpus_from_slurm(&slurm_env)?,
+    };
     let options = RunOptions {
         out,
-        threads: args.threads,
-        shard: args.shard.unwrap_or_default(),
+        threads,
+        shard,
     };
     Ok((config, options))
 }
 
 /// Run `rcal experiment`.
-pub fn run(args: ExperimentArgs) -> rcal::Result<()> {
+pub fn run(args: ExperimentArgs, registry: &rcal::registry::Registry) -> rcal::Result<()> {
     let (config, options) = configure(&args)?;
     if options.threads == Some(0) {
         return Err(invalid("--threads must be at least 1".into()));
     }
+    if let Some(t) = options.threads {
+        rcal::limits::at_most("--threads", t, rcal::limits::MAX_THREADS, "threads")?;
+    }
     if args.dry_run {
-        let plan = experiments::Experiment::new(config.clone()).plan()?;
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&config).expect("serialises")
-        );
+        let plan = experiments::Experiment::new(config.clone())
+            .with_registry(registry)
+            .plan()?;
+        let mut text = serde_json::to_string_pretty(&config).expect("serialises");
+        text.push('\n');
         for (s, parameters) in plan.parameters() {
-            println!("series: {} {parameters}", s.label());
+            text.push_str(&format!("series: {} {parameters}\n", s.label()));
         }
         for a in &plan.applies {
-            println!(
-                "{} `{}` applies to {}{}",
+            text.push_str(&format!(
+                "{} `{}` applies to {}{}\n",
                 if a.swept { "sweep" } else { "parameter" },
                 a.key,
                 a.algorithms.join(", "),
@@ -229,19 +272,25 @@ pub fn run(args: ExperimentArgs) -> rcal::Result<()> {
                 } else {
                     format!(" (fixed in {})", a.fixed.join(", "))
                 }
-            );
+            ));
         }
-        println!(
-            "{} runs; output folder {}",
+        let shard = if options.shard.count > 1 {
+            format!(" (this is shard {})", options.shard)
+        } else {
+            String::new()
+        };
+        text.push_str(&format!(
+            "{} runs{shard}; output folder {}\n",
             plan.total_runs(),
             options.out.display()
-        );
-        return Ok(());
+        ));
+        return super::print(&text);
     }
     let progress = Progress::default();
-    let summary = experiments::run(&config, &options, &progress)?;
-    progress.finish(&summary, &options);
-    Ok(())
+    let summary = experiments::Experiment::new(config.clone())
+        .with_registry(registry)
+        .run(&options, &progress)?;
+    progress.finish(&summary, &options)
 }
 
 /// Run `rcal summarize`.
@@ -255,15 +304,63 @@ pub fn summarize(args: SummarizeArgs) -> rcal::Result<()> {
             ));
         }
     };
+    if args.shards == Some(0) {
+        return Err(invalid("--shards must be at least 1".into()));
+    }
     let summary = experiments::summarize(&args.dirs, &out)?;
-    print!("{}", summary.table());
+    super::print(&summary.table())?;
     eprintln!(
         "merged {} runs from {} folder(s) into {}: config.json, summary.json, paired.json, table.txt, plots (svg, png)",
         summary.finished_runs,
         args.dirs.len(),
         out.display()
     );
+    report_missing(&summary, args.shards);
     Ok(())
+}
+
+const SHOWN_MISSING: usize = 10;
+
+/// List the runs no folder holds, and (given the number of shards) the shards to rerun.
+fn report_missing(summary: &Summary, shards: Option<usize>) {
+    let missing = &summary.missing;
+    if missing.is_empty() {
+        return;
+    }
+    eprintln!(
+        "warning: {} of {} runs are missing (in none of the folders):",
+        missing.len(),
+        summary.expected_runs
+    );
+    for key in missing.iter().take(SHOWN_MISSING) {
+        match shards.map(|n| key.shard(n)) {
+            Some(Ok(s)) => eprintln!("  {key} (shard {s})"),
+            _ => eprintln!("  {key}"),
+        }
+    }
+    if missing.len() > SHOWN_MISSING {
+        eprintln!("  ... and {} more", missing.len() - SHOWN_MISSING);
+    }
+    match shards {
+        Some(n) => {
+            let mut ids: Vec<usize> = missing
+                .iter()
+                .filter_map(|k| k.shard(n).ok())
+                .map(|s| s.index)
+                .collect();
+            ids.sort_unstable();
+            ids.dedup();
+            let list: Vec<String> = ids.iter().map(usize::to_string).collect();
+            eprintln!(
+                "missing shards of {n}: {} (rerun them, e.g. sbatch --array={} with --shard auto/{n}, then summarize again)",
+                list.join(" "),
+                list.join(",")
+            );
+        }
+        None => eprintln!(
+            "rerun the shards that did not finish (give --shards N to see which), then summarize again"
+        ),
+    }
 }
 
 /// The CLI's observer: a start message, a progress bar with an ETA on a terminal, failures,
@@ -378,11 +475,11 @@ impl Observer for Progress {
 }
 
 impl Progress {
-    fn finish(&self, summary: &Summary, options: &RunOptions) {
+    fn finish(&self, summary: &Summary, options: &RunOptions) -> rcal::Result<()> {
         if let Some(bar) = self.bar.get() {
             bar.finish_and_clear();
         }
-        print!("{}", summary.table());
+        let printed = super::print(&summary.table());
         let failed = self.failed.load(Ordering::SeqCst);
         if failed > SHOWN_FAILURES {
             eprintln!("warning: {failed} runs failed in all (see `error` in runs.jsonl)");
@@ -403,5 +500,15 @@ impl Progress {
             "outputs in {}: runs.jsonl, config.json, summary.json, paired.json, table.txt, plots (svg, png)",
             options.out.display()
         );
+        printed?;
+        if summary.failed_runs > 0 {
+            return Err(invalid(format!(
+                "{} of {} runs failed (their errors are in {}): rerun the same command to retry them",
+                summary.failed_runs,
+                summary.finished_runs,
+                options.out.join("runs.jsonl").display()
+            )));
+        }
+        Ok(())
     }
 }

@@ -5,11 +5,11 @@ use std::path::PathBuf;
 use clap::Args;
 use serde_json::{Map, Value};
 
-use rcal::algorithms::{FittedModel, Task, build};
+use rcal::algorithms::{FittedModel, Task};
 use rcal::data::{Demonstrations, read_demos};
 use rcal::evaluation::Evaluator;
 
-use super::select::EnvArgs;
+use super::select::{EnvArgs, finite};
 
 /// `rcal fit` arguments.
 #[derive(Debug, Clone, Args)]
@@ -68,7 +68,7 @@ pub struct FitArgs {
 fn overrides(args: &FitArgs) -> rcal::Result<Map<String, Value>> {
     let mut map = Map::new();
     if let Some(l) = args.lambda {
-        map.insert("lambda".into(), Value::from(l));
+        map.insert("lambda".into(), finite("--lambda", l)?);
     }
     if let Some(t) = args.rounds {
         map.insert("rounds".into(), Value::from(t));
@@ -83,10 +83,10 @@ fn overrides(args: &FitArgs) -> rcal::Result<Map<String, Value>> {
         map.insert("features".into(), Value::from(f.clone()));
     }
     if let Some(r) = args.ridge {
-        map.insert("ridge".into(), Value::from(r));
+        map.insert("ridge".into(), finite("--ridge", r)?);
     }
     if let Some(n) = args.nu {
-        map.insert("nu".into(), Value::from(n));
+        map.insert("nu".into(), finite("--nu", n)?);
     }
     if let Some(n) = args.iterations {
         map.insert("iterations".into(), Value::from(n));
@@ -95,15 +95,27 @@ fn overrides(args: &FitArgs) -> rcal::Result<Map<String, Value>> {
         let (k, v) = kv
             .split_once('=')
             .ok_or_else(|| rcal::Error::Other(format!("--set {kv}: expected NAME=VALUE")))?;
-        let value = serde_json::from_str(v).unwrap_or_else(|_| Value::from(v));
+        let value = rcal::experiments::parse_value(v.trim(), kv)?;
         map.insert(k.trim().to_string(), value);
     }
     Ok(map)
 }
 
 /// Run `rcal fit`.
-pub fn run_fit(args: FitArgs) -> rcal::Result<()> {
-    let apprentice = build(&args.algorithm, &overrides(&args)?)?;
+pub fn run_fit(args: FitArgs, registry: &rcal::registry::Registry) -> rcal::Result<()> {
+    let apprentice = registry.build(&args.algorithm, &overrides(&args)?)?;
+    // Refuse a bad output before the fit, not after it.
+    rcal::outfile::check_target(&args.output)?;
+    let inputs: Vec<&std::path::Path> = [
+        Some(&args.demos),
+        args.dynamics.as_ref(),
+        args.env.mdp.as_ref(),
+    ]
+    .into_iter()
+    .flatten()
+    .map(PathBuf::as_path)
+    .collect();
+    rcal::outfile::check_not_input(&args.output, &inputs)?;
     let mdp = args.env.load()?;
     let (ns, na) = (mdp.num_states(), mdp.num_actions());
     let expert = read_demos(&args.demos, ns, na)?;
@@ -115,8 +127,8 @@ pub fn run_fit(args: FitArgs) -> rcal::Result<()> {
     let task = Task::new(&mdp);
     let mut rng = rcal::rng::seeded(args.seed);
     let model = if args.trace && matches!(args.algorithm.as_str(), "rcal" | "boosted") {
-        let rcal = rcal::algorithms::Rcal::from_overrides(&args.algorithm, &overrides(&args)?)?;
-        rcal.fit_observed(&task, &demos, &mut Trace)?
+        let rcal = registry.rcal(&args.algorithm, &overrides(&args)?)?;
+        rcal.fit_observed(&task, &demos, &mut rng, &mut Trace)?
     } else {
         apprentice.fit(&task, &demos, &mut rng)?
     };
@@ -176,11 +188,10 @@ pub fn run_evaluate(args: EvaluateArgs) -> rcal::Result<()> {
     let t = evaluator.criterion(policy.actions())?;
     // in this order: {"t": ..., "value": ..., "expert_value": ...}
     let num = |x: f64| serde_json::to_string(&x).expect("a number serialises");
-    println!(
+    super::print_line(format_args!(
         "{{\"t\": {}, \"value\": {}, \"expert_value\": {}}}",
         num(t),
         num(value),
         num(evaluator.expert_value())
-    );
-    Ok(())
+    ))
 }

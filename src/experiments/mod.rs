@@ -4,7 +4,7 @@
 //! An [`Experiment`] runs every combination of an [`ExperimentConfig`]: for each MDP (the
 //! Highway, or each of `G` Garnets), each expert trajectory length `H_E`, each of `K` datasets and
 //! each algorithm (and each value of the swept parameters), it draws the demonstrations, fits the
-//! algorithm through the [`Apprentice`](crate::algorithms::Apprentice) trait and scores its policy
+//! algorithm through the [`Apprentice`](crate::model::Apprentice) trait and scores its policy
 //! by the criterion `T` ([`Evaluator`](crate::evaluation::Evaluator)). The protocols are those of
 //! the paper's section 5 as fixed by `protocol.md`:
 //!
@@ -37,9 +37,9 @@
 //! [`dataset`] rebuilds the demonstrations of any run.
 //!
 //! ## Parameters, overrides and sweeps
-//! Each algorithm is made by [`build`](crate::algorithms::build)`(name, overrides)`.
+//! Each algorithm is made by [`build`](crate::registry::build)`(name, overrides)`.
 //! [`ExperimentConfig::overrides`] and [`ExperimentConfig::sweeps`] name parameters by the keys
-//! of the algorithms' [`parameters()`](crate::algorithms::Apprentice::parameters). **The rule:** a
+//! of the algorithms' [`parameters()`](crate::model::Apprentice::parameters). **The rule:** a
 //! key applies to a selected algorithm when the key is among its default parameters and the
 //! algorithm accepts the key's values (`build(name, {key: value})` succeeds for each). An
 //! algorithm that has the key but refuses every value other than its default *fixes* the
@@ -69,7 +69,10 @@
 //!   and the plots `mean_t`, `std_vs_mean` (and `sweep` when there are sweeps), each as `.svg` and
 //!   `.png` ([`plot`]).
 //!
-//! [`summarize`] merges the folders of several shards ([`Shard`]) into one summary.
+//! [`summarize`] merges the folders of several shards ([`Shard`]) into one summary, and lists
+//! the runs no folder holds ([`Summary::missing`]). On a Slurm cluster the shards are the tasks of
+//! a job array: [`shard_from_slurm`] reads a task's shard from its environment (`--shard auto`),
+//! [`cpus_from_slurm`] its CPUs.
 //!
 //! ## Sharing and memory
 //! Runs are grouped by MDP: each MDP is built (a Garnet generated) and solved for its expert once
@@ -87,6 +90,7 @@ mod plan;
 pub mod plot;
 mod records;
 mod runner;
+mod slurm;
 mod summary;
 
 pub use config::{
@@ -98,6 +102,7 @@ pub use paired::{Paired, PairedRow};
 pub use plan::{Applicability, Builder, Plan, RunKey, Series};
 pub use records::RunRecord;
 pub use runner::{Experiment, Observer, PlanInfo, RunOptions, run};
+pub use slurm::{cpus_from_slurm, shard_from_slurm};
 pub use summary::{Manifest, Summary, SummaryRow, summarize};
 
 /// An invalid experiment, or output files that cannot be used.

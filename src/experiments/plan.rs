@@ -5,12 +5,13 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
 use super::ExperimentError;
-use super::config::{ExperimentConfig, fnv1a};
-use crate::algorithms::Apprentice;
+use super::config::{ExperimentConfig, Shard, fnv1a};
 use crate::error::{Error, Result};
+use crate::limits;
+use crate::model::Apprentice;
 
 /// The function that makes an algorithm from its name and parameter overrides, as
-/// [`build`](crate::algorithms::build) does.
+/// [`build`](crate::registry::build) does.
 pub type Builder<'a> = dyn Fn(&str, &Map<String, Value>) -> Result<Box<dyn Apprentice>> + Sync + 'a;
 
 /// Which selected algorithms a parameter key (override or sweep) applies to.
@@ -71,6 +72,44 @@ pub struct RunKey {
     pub sweep: Map<String, Value>,
 }
 
+impl RunKey {
+    /// The identity of the run: what makes it unique in a configuration.
+    pub(crate) fn identity(&self) -> String {
+        identity(
+            self.garnet,
+            self.h_e,
+            self.dataset,
+            &self.algorithm,
+            &self.sweep,
+        )
+    }
+
+    /// The shard of `count` that does this run (`--shard I/count`), as the runner assigns runs:
+    /// by a hash of the run's identity.
+    pub fn shard(&self, count: usize) -> std::result::Result<Shard, ExperimentError> {
+        if count == 0 {
+            return Shard::new(1, 0);
+        }
+        let hash = fnv1a(self.identity().as_bytes());
+        Shard::new((hash % count as u64) as usize + 1, count)
+    }
+}
+
+impl std::fmt::Display for RunKey {
+    /// `rcal lambda=0.1, garnet 2, H_E 50, dataset 3`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let series = Series {
+            algorithm: self.algorithm.clone(),
+            sweep: self.sweep.clone(),
+        };
+        write!(f, "{}", series.label())?;
+        if let Some(g) = self.garnet {
+            write!(f, ", garnet {g}")?;
+        }
+        write!(f, ", H_E {}, dataset {}", self.h_e, self.dataset)
+    }
+}
+
 /// A run in the plan, by indices.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct RunSpec {
@@ -102,18 +141,20 @@ fn applicability(
     swept: bool,
     values: &[Value],
     defaults: &[(String, Map<String, Value>)],
+    bases: &[Map<String, Value>],
     build: &Builder<'_>,
 ) -> Result<Applicability> {
     let mut algorithms = Vec::new();
     let mut fixed = Vec::new();
     let mut refusal = None;
-    for (name, params) in defaults {
+    for ((name, params), base) in defaults.iter().zip(bases) {
         let Some(default) = params.get(key) else {
             continue;
         };
         let mut failures = Vec::new();
         for v in values {
-            let one = Map::from_iter([(key.to_string(), v.clone())]);
+            let mut one = base.clone();
+            one.insert(key.to_string(), v.clone());
             if let Err(e) = build(name, &one) {
                 failures.push((v, e));
             }
@@ -193,14 +234,37 @@ impl Plan {
     /// Errors: an unknown algorithm (from `build`), a key that applies to no selected algorithm,
     /// a value an algorithm refuses (named with the algorithm and the values).
     pub fn new(config: &ExperimentConfig, build: &Builder<'_>) -> Result<Self> {
+        // The grid of the sweeps, bounded before it is built.
+        let grid: Vec<(&str, usize)> = config
+            .sweeps
+            .iter()
+            .map(|s| (s.key.as_str(), s.values.len()))
+            .collect();
+        limits::product(&grid, limits::MAX_RUNS, "series")?;
         let empty = Map::new();
         let mut keys_of = Vec::with_capacity(config.algorithms.len());
+        let mut bases = Vec::with_capacity(config.algorithms.len());
         for name in &config.algorithms {
-            let defaults = match build(name, &empty)?.parameters() {
+            let object = |a: Box<dyn Apprentice>| match a.parameters() {
                 Value::Object(m) => m,
                 _ => Map::new(),
             };
+            let plain = object(build(name, &empty)?);
+            // The overrides that choose a part by name (`learner`, `regularizer`, ... : a
+            // string value of one of the algorithm's parameters) bring the part's options with
+            // them: the algorithm's parameters are those it has with these overrides.
+            let base: Map<String, Value> = config
+                .overrides
+                .iter()
+                .filter(|(k, v)| plain.contains_key(*k) && v.is_string())
+                .map(|(k, v)| (k.clone(), v.clone()))
+                .collect();
+            let defaults = match build(name, &base) {
+                Ok(a) if !base.is_empty() => object(a),
+                _ => plain,
+            };
             keys_of.push((name.clone(), defaults));
+            bases.push(base);
         }
         let mut applies = Vec::new();
         let keys = config
@@ -209,7 +273,7 @@ impl Plan {
             .map(|(k, v)| (k, false, std::slice::from_ref(v)))
             .chain(config.sweeps.iter().map(|s| (&s.key, true, &s.values[..])));
         for (key, swept, values) in keys {
-            let a = applicability(key, swept, values, &keys_of, build)?;
+            let a = applicability(key, swept, values, &keys_of, &bases, build)?;
             applies.push(a);
         }
         let applies_to = |name: &str, key: &str| {
@@ -271,6 +335,16 @@ impl Plan {
                 });
             }
         }
+        limits::product(
+            &[
+                ("MDPs", config.num_mdps()),
+                ("H_E values", config.horizons.len()),
+                ("datasets", config.datasets),
+                ("series", variants.len()),
+            ],
+            limits::MAX_RUNS,
+            "runs",
+        )?;
         Ok(Plan {
             variants,
             applies,
@@ -357,7 +431,7 @@ mod tests {
             .iter()
             .map(|(k, v)| (k.to_string(), v.clone()))
             .collect();
-        let plan = Plan::new(&config, &crate::algorithms::build).unwrap();
+        let plan = Plan::new(&config, &crate::registry::build).unwrap();
         plan.variants
             .iter()
             .map(|v| (v.series.algorithm.clone(), v.parameters["features"].clone()))

@@ -16,12 +16,14 @@ use super::environment::{Environment, StandardEnvironment, TAG_FIT, dataset};
 use super::plan::{Applicability, Builder, Plan, RunKey, RunSpec, Series};
 use super::records::{self, RunRecord, Writer};
 use super::summary::{Manifest, Summary, write_outputs};
-use crate::algorithms::{self, Apprentice, Task};
 use crate::error::{Error, Result};
 use crate::evaluation::Evaluator;
 use crate::mdp::SparseMdp;
+use crate::mdp::Task;
+use crate::model::Apprentice;
 use crate::params::ParamGuard;
 use crate::policy::DeterministicPolicy;
+use crate::registry;
 use crate::rng;
 
 /// What an experiment reports while it runs. Every hook has a default that does nothing; hooks
@@ -99,7 +101,7 @@ impl RunOptions {
 }
 
 /// An experiment: a configuration, the environment its MDPs come from and the function that makes
-/// its algorithms (by default the paper's, and [`algorithms::build`]).
+/// its algorithms (by default the paper's, and [`registry::build`]).
 ///
 /// ```no_run
 /// use rcal::experiments::{Experiment, ExperimentConfig, ExperimentKind, Preset, RunOptions};
@@ -129,7 +131,7 @@ impl<'a> Experiment<'a> {
         Experiment {
             config,
             environment,
-            builder: Box::new(algorithms::build),
+            builder: Box::new(registry::build),
         }
     }
 
@@ -139,7 +141,7 @@ impl<'a> Experiment<'a> {
         self
     }
 
-    /// Make the algorithms with `builder` instead of [`algorithms::build`] (to run algorithms of
+    /// Make the algorithms with `builder` instead of [`registry::build`] (to run algorithms of
     /// your own; fall back on `build` for the others).
     pub fn with_builder(
         mut self,
@@ -147,6 +149,13 @@ impl<'a> Experiment<'a> {
     ) -> Self {
         self.builder = Box::new(builder);
         self
+    }
+
+    /// Make the algorithms with `registry` (the built-ins and your own components).
+    pub fn with_registry(self, registry: &'a registry::Registry) -> Self {
+        self.with_builder(move |name: &str, overrides: &Map<String, Value>| {
+            registry.build(name, overrides)
+        })
     }
 
     /// The configuration.
@@ -172,6 +181,8 @@ impl<'a> Experiment<'a> {
         let plan = self.plan()?;
         let out = &options.out;
         std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+        // One process per folder: held until the summary is written.
+        let _lock = crate::lock::FolderLock::exclusive(out)?;
         let manifest = Manifest {
             experiment: config.experiment.name().to_string(),
             config_id: config.id(),
@@ -208,7 +219,21 @@ impl<'a> Experiment<'a> {
             }
             .into());
         }
-        let done: HashSet<String> = existing.records.iter().map(|r| r.identity()).collect();
+        for r in &existing.records {
+            manifest
+                .check_member(r)
+                .map_err(|message| ExperimentError::Mismatch {
+                    path: runs_path.display().to_string(),
+                    message,
+                })?;
+        }
+        // Failed runs are not done: they run again (and their new record supersedes the old).
+        let done: HashSet<String> = existing
+            .records
+            .iter()
+            .filter(|r| r.t.is_some())
+            .map(|r| r.identity())
+            .collect();
         let mut shard_runs = 0;
         let mut pending: Vec<RunSpec> = Vec::new();
         for spec in plan.runs() {
@@ -229,8 +254,13 @@ impl<'a> Experiment<'a> {
                 _ => groups.push((spec.mdp, vec![spec])),
             }
         }
+        // Never more threads than runs to do (nor than the limit).
+        let threads = match options.threads {
+            Some(t) => crate::limits::at_most("threads", t, crate::limits::MAX_THREADS, "threads")?,
+            None => rayon::current_num_threads().min(crate::limits::MAX_THREADS),
+        };
         let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(options.threads.unwrap_or(0))
+            .num_threads(threads.min(pending.len()).max(1))
             .build()
             .map_err(|e| Error::Other(format!("cannot start the worker threads: {e}")))?;
         observer.experiment_started(&PlanInfo {

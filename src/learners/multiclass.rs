@@ -20,9 +20,9 @@ use serde::{Deserialize, Serialize};
 use super::cart::{self, Node, Problem, Response, Tree};
 use super::tree_params::{TreeParams, tree_builders};
 use super::{LearnerError, Rows};
-use crate::algorithms::Scorer;
+use crate::base::argmax_lowest;
+use crate::model::Scorer;
 use crate::params::{ParamError, ParamGuard};
-use crate::solve::argmax_lowest;
 
 /// A weighted multi-class CART classifier of state features.
 ///

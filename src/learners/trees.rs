@@ -134,7 +134,11 @@ impl WeakLearner for ClassificationTree {
         true
     }
 
-    fn fit(&self, rows: &Rows<'_>) -> Result<ClassificationTreeModel, LearnerError> {
+    fn fit(
+        &self,
+        rows: &Rows<'_>,
+        _rng: &mut dyn rand::RngCore,
+    ) -> Result<ClassificationTreeModel, LearnerError> {
         self.check()?;
         let (tree, encoded) = fit_signs(rows, &self.params)?;
         Ok(ClassificationTreeModel { tree, encoded })
@@ -362,7 +366,11 @@ impl WeakLearner for RegressionTree {
         false
     }
 
-    fn fit(&self, rows: &Rows<'_>) -> Result<RegressionTreeModel, LearnerError> {
+    fn fit(
+        &self,
+        rows: &Rows<'_>,
+        _rng: &mut dyn rand::RngCore,
+    ) -> Result<RegressionTreeModel, LearnerError> {
         self.check()?;
         let (tree, encoded) = fit_values(rows, &self.params)?;
         Ok(RegressionTreeModel { tree, encoded })
@@ -440,7 +448,11 @@ impl WeakLearner for Stump {
         self.params.criterion.is_classification()
     }
 
-    fn fit(&self, rows: &Rows<'_>) -> Result<StumpModel, LearnerError> {
+    fn fit(
+        &self,
+        rows: &Rows<'_>,
+        _rng: &mut dyn rand::RngCore,
+    ) -> Result<StumpModel, LearnerError> {
         self.check()?;
         let (tree, encoded) = if self.is_classifier() {
             fit_signs(rows, &self.params)?

@@ -18,8 +18,10 @@
 pub mod format;
 pub mod random;
 mod sparse;
+mod task;
 
 pub use sparse::{Duplicates, PROBABILITY_TOLERANCE, SparseMdp, SparseMdpBuilder};
+pub use task::Task;
 
 use rand::{Rng, RngCore};
 
@@ -84,6 +86,17 @@ pub(crate) fn sample_categorical(pairs: &[(usize, f64)], rng: &mut dyn RngCore) 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum MdpError {
+    /// An MDP file that cannot be read or written.
+    #[error(transparent)]
+    Io(#[from] crate::base::IoError),
+    /// An MDP file whose content is rejected, with the file's name.
+    #[error("{path}: {source}")]
+    InFile {
+        /// The file.
+        path: String,
+        /// What is wrong with it.
+        source: Box<MdpError>,
+    },
     /// A size (states, actions) is zero or too large.
     #[error("`{field}` = {value}: {reason}")]
     Size {
@@ -95,7 +108,7 @@ pub enum MdpError {
         reason: String,
     },
     /// `gamma` outside `[0, 1)`.
-    #[error("`gamma` = {0}: must be in [0, 1)")]
+    #[error("`gamma` = {}: must be in [0, 1)", crate::limits::number(*.0))]
     Gamma(f64),
     /// A list whose length disagrees with the sizes.
     #[error("`{field}` has length {found}, expected {expected}")]
@@ -166,7 +179,7 @@ pub enum MdpError {
         next: usize,
     },
     /// A non-finite reward.
-    #[error("state {state}, action {action}: reward {value} is not finite")]
+    #[error("state {state}, action {action}: reward {} is not finite", crate::limits::number(*.value))]
     BadReward {
         /// The state.
         state: usize,
@@ -176,7 +189,7 @@ pub enum MdpError {
         value: f64,
     },
     /// A non-finite state feature.
-    #[error("state {state}: state_features[{state}][{index}] = {value} is not finite")]
+    #[error("state {state}: state_features[{state}][{index}] = {} is not finite", crate::limits::number(*.value))]
     BadFeature {
         /// The state.
         state: usize,

@@ -1,0 +1,150 @@
+//! The IRL baselines' results pinned across speed-ups: the criterion `T` of a few
+//! `garnet-random --preset paper` runs of `scirl`, `re` and `lspi`, recomputed here from the
+//! experiment's own datasets and compared with the values the code before the speed-ups wrote to
+//! `runs.jsonl` (main at 5075c47, shard 2/400, `--threads 1`).
+//!
+//! The reference values come from a different build of the code, not from this test's run: a
+//! change of the policy LSPI returns moves `T` by far more than the tolerance.
+
+use rcal::algorithms::{Apprentice, Task};
+use rcal::baselines::{FeatureKind, LspiParams, RelativeEntropyParams, ScirlParams};
+use rcal::evaluation::Evaluator;
+use rcal::experiments::{
+    Environment, ExperimentConfig, ExperimentKind, Preset, StandardEnvironment, dataset,
+};
+use rcal::policy::DeterministicPolicy;
+use rcal::rng::seeded;
+
+/// `(algorithm, garnet, H_E, dataset, T)` as main's `runs.jsonl` recorded them.
+const PINNED: &[(&str, usize, usize, usize, f64)] = &[
+    ("scirl", 5, 25, 54, 0.7819285943997115),
+    ("scirl", 5, 400, 80, 0.494736951180935),
+    ("scirl", 54, 50, 43, 0.6612824951371278),
+    ("scirl", 92, 50, 52, 0.35776263141195724),
+    ("scirl", 44, 200, 5, 0.6108900965550638),
+    ("re", 5, 25, 21, 0.6035378065054489),
+    ("re", 5, 50, 36, 0.6221103330886419),
+    ("re", 54, 50, 43, 0.6303751916116204),
+    ("re", 54, 400, 48, 0.3734640690562395),
+    ("re", 92, 200, 53, 0.4932297922435124),
+    ("lspi", 5, 25, 44, 0.6181728515524474),
+    ("lspi", 5, 50, 2, 0.6304229921116226),
+    ("lspi", 54, 200, 27, 0.5154795335242132),
+    ("lspi", 92, 200, 43, 0.29495667238551754),
+    ("lspi", 44, 10, 29, 0.5622648029472579),
+];
+
+fn apprentice(name: &str) -> Box<dyn Apprentice> {
+    // the Garnet experiments set `features = gaussian` on every Garnet
+    let g = FeatureKind::Gaussian;
+    match name {
+        "scirl" => Box::new(ScirlParams {
+            features: g,
+            ..ScirlParams::default()
+        }),
+        "re" => Box::new(RelativeEntropyParams {
+            features: g,
+            ..RelativeEntropyParams::default()
+        }),
+        "lspi" => Box::new(LspiParams {
+            features: g,
+            ..LspiParams::default()
+        }),
+        _ => unreachable!("{name}"),
+    }
+}
+
+#[test]
+fn garnet_random_runs_give_the_pinned_criterion() {
+    let config = ExperimentConfig::preset(ExperimentKind::GarnetRandom, Preset::Paper);
+    let env = StandardEnvironment::of(&config);
+    let mut garnets: Vec<usize> = PINNED.iter().map(|p| p.1).collect();
+    garnets.sort_unstable();
+    garnets.dedup();
+    let mut failures = Vec::new();
+    for g in garnets {
+        let mdp = env.mdp(g, config.seed).unwrap();
+        let evaluator = Evaluator::new(&mdp).unwrap();
+        let expert =
+            DeterministicPolicy::new(evaluator.expert().policy.clone(), mdp.num_actions()).unwrap();
+        let task = Task::new(&mdp);
+        for &(name, _, h_e, d, pinned) in PINNED.iter().filter(|p| p.1 == g) {
+            let demos = dataset(&config, &mdp, &expert, g, h_e, d).unwrap();
+            let model = apprentice(name).fit(&task, &demos, &mut seeded(0)).unwrap();
+            let policy = model.policy(&task).unwrap();
+            let t = evaluator.criterion(policy.actions()).unwrap();
+            if (t - pinned).abs() > 1e-9 {
+                failures.push(format!(
+                    "{name} garnet {g} H_E {h_e} dataset {d}: T = {t}, pinned {pinned}"
+                ));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// Where a run's time goes: for each pinned run, the sizes and LSPI's work (LSPI with the true
+/// reward on the run's ALD features) and the wall time of each step. Run with
+/// `cargo test --release --test baselines_pinned -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn cost_of_the_pinned_runs() {
+    use rcal::baselines::{AldParams, Features, Lspi, Sample, ald_pairs};
+    use std::time::Instant;
+    let config = ExperimentConfig::preset(ExperimentKind::GarnetRandom, Preset::Paper);
+    let env = StandardEnvironment::of(&config);
+    println!(
+        "garnet states actions H_E samples features iterations factorisations ald_ms lspi_ms policy_ms lu_gflop"
+    );
+    for &(name, g, h_e, d, _) in PINNED.iter().filter(|p| p.0 == "lspi") {
+        let _ = name;
+        let mdp = env.mdp(g, config.seed).unwrap();
+        let evaluator = Evaluator::new(&mdp).unwrap();
+        let expert =
+            DeterministicPolicy::new(evaluator.expert().policy.clone(), mdp.num_actions()).unwrap();
+        let demos = dataset(&config, &mdp, &expert, g, h_e, d).unwrap();
+        let x = mdp.features().view();
+        let na = mdp.num_actions();
+        let t0 = Instant::now();
+        let phi = ald_pairs(x, na, &demos, &AldParams::default()).unwrap();
+        let t1 = Instant::now();
+        let samples: Vec<Sample> = demos
+            .dynamics()
+            .map(|t| Sample {
+                state: t.state,
+                action: t.action,
+                next_state: t.next_state,
+                reward: mdp.rewards()[mdp.pair(t.state, t.action)],
+            })
+            .collect();
+        let sol = Lspi::default()
+            .solve(&phi, x, na, config.gamma, &samples)
+            .unwrap();
+        let t2 = Instant::now();
+        let mut buf = Vec::new();
+        let mut acc = 0.0;
+        for s in 0..mdp.num_states() {
+            let row = x.row(s).to_vec();
+            for a in 0..na {
+                buf.clear();
+                phi.phi(s, &row, a, &mut buf);
+                acc += buf.iter().map(|&(i, v)| v * sol.weights[i]).sum::<f64>();
+            }
+        }
+        let t3 = Instant::now();
+        assert!(acc.is_finite());
+        let m = phi.dim() as f64;
+        println!(
+            "{g} {} {na} {h_e} {} {} {} {} {:.1} {:.1} {:.1} {:.2}",
+            mdp.num_states(),
+            samples.len(),
+            phi.dim(),
+            sol.iterations,
+            sol.factorisations,
+            (t1 - t0).as_secs_f64() * 1e3,
+            (t2 - t1).as_secs_f64() * 1e3,
+            (t3 - t2).as_secs_f64() * 1e3,
+            2.0 / 3.0 * m * m * m * sol.factorisations as f64 / 1e9,
+        );
+    }
+}

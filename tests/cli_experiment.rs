@@ -47,7 +47,7 @@ fn unknown_experiments_presets_and_shards_are_refused() {
     assert!(!ok);
     assert!(
         err.contains(
-            "unknown experiment `higway` (known: highway, highway-random, garnet, garnet-random)"
+            "unknown experiment `higway` (known: highway, highway-random, garnet, garnet-random, mdp)"
         ),
         "{err}"
     );

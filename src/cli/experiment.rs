@@ -13,12 +13,14 @@ use rcal::experiments::{
     self, ExperimentConfig, ExperimentKind, Observer, PlanInfo, Preset, RunOptions, RunRecord,
     Shard, Summary, Sweep,
 };
+use rcal::mdp::SparseMdp;
 use serde_json::Value;
 
 /// `rcal experiment` arguments.
 #[derive(Debug, Args)]
 pub struct ExperimentArgs {
-    /// The experiment: highway, highway-random, garnet or garnet-random.
+    /// The experiment: highway, highway-random, garnet, garnet-random, or mdp (the protocol on
+    /// the MDP file given by --mdp).
     #[arg(value_parser = parse_kind)]
     experiment: ExperimentKind,
     /// quick (a first look, well under a minute) or paper (the full protocol).
@@ -61,9 +63,21 @@ pub struct ExperimentArgs {
     /// actions, branching, sigma, rewarded_states [all drawn, sigma 1].
     #[arg(long = "garnet", value_name = "KEY=VALUE")]
     garnet: Vec<String>,
-    /// Expert trajectories per dataset, K_E [Highway: 5, Garnets: 1].
+    /// Expert trajectories per dataset, K_E [Highway and mdp: 5, Garnets: 1].
     #[arg(long)]
     expert_trajectories: Option<usize>,
+    /// The mdp experiment's MDP: a file of the rcal-mdp/1 format (see `rcal mdp solve --help`);
+    /// the learners see its `state_features`. Its content hash is part of the configuration, so a
+    /// changed file is refused when resuming.
+    #[arg(long, value_name = "FILE.json")]
+    mdp: Option<PathBuf>,
+    /// Uniform-policy trajectories added to D_P (mdp and the -random experiments) [mdp: 0,
+    /// -random: 100].
+    #[arg(long, value_name = "N")]
+    random_trajectories: Option<usize>,
+    /// Their length [10].
+    #[arg(long, value_name = "L")]
+    random_length: Option<usize>,
     /// Output folder [results/EXPERIMENT-PRESET, plus -KEY for sweeps]. A folder holds one
     /// configuration; rerunning the same command resumes it.
     #[arg(long)]
@@ -139,9 +153,33 @@ fn invalid(message: String) -> rcal::Error {
     experiments::ExperimentError::Invalid(message).into()
 }
 
-/// The configuration and options the arguments describe.
-fn configure(args: &ExperimentArgs) -> rcal::Result<(ExperimentConfig, RunOptions)> {
-    let mut config = ExperimentConfig::preset(args.experiment, args.preset);
+/// The mdp experiment's MDP, read from `--mdp` (`None` on the other experiments).
+fn user_mdp(args: &ExperimentArgs) -> rcal::Result<Option<SparseMdp>> {
+    match (&args.mdp, args.experiment) {
+        (Some(path), ExperimentKind::Mdp) => Ok(Some(rcal::mdp::format::load(path)?)),
+        (None, ExperimentKind::Mdp) => Err(invalid(
+            "the mdp experiment runs on your MDP: give its file with --mdp FILE.json (the rcal-mdp/1 format)".into(),
+        )),
+        (Some(_), kind) => Err(invalid(format!(
+            "--mdp applies to the mdp experiment only ({kind} runs on its own MDPs)"
+        ))),
+        (None, _) => Ok(None),
+    }
+}
+
+/// The configuration and options the arguments describe (`mdp`: the mdp experiment's MDP).
+fn configure(
+    args: &ExperimentArgs,
+    mdp: Option<&SparseMdp>,
+) -> rcal::Result<(ExperimentConfig, RunOptions)> {
+    let mut config = match (mdp, &args.mdp) {
+        (Some(m), Some(path)) => {
+            let mut c = ExperimentConfig::for_mdp(m, args.preset);
+            c.mdp = c.mdp.map(|s| s.with_path(path.display().to_string()));
+            c
+        }
+        _ => ExperimentConfig::preset(args.experiment, args.preset),
+    };
     if let Some(d) = args.datasets {
         config.datasets = d;
     }
@@ -194,6 +232,19 @@ fn configure(args: &ExperimentArgs) -> rcal::Result<(ExperimentConfig, RunOption
     if let Some(k) = args.expert_trajectories {
         config.expert_trajectories = k;
     }
+    let random = args.random_trajectories.is_some() || args.random_length.is_some();
+    if random && !config.adds_random() && args.experiment != ExperimentKind::Mdp {
+        return Err(invalid(format!(
+            "--random-trajectories and --random-length apply to mdp and the -random experiments ({} adds none: use {}-random)",
+            args.experiment, args.experiment
+        )));
+    }
+    if let Some(n) = args.random_trajectories {
+        config.random_trajectories = n;
+    }
+    if let Some(l) = args.random_length {
+        config.random_length = l;
+    }
     let mut set = |key: &str, value: Value, flag: &str| -> rcal::Result<()> {
         if config.overrides.insert(key.to_string(), value).is_some() {
             return Err(invalid(format!("parameter `{key}` is set twice ({flag})")));
@@ -215,6 +266,15 @@ fn configure(args: &ExperimentArgs) -> rcal::Result<(ExperimentConfig, RunOption
     }
     let out = args.out.clone().unwrap_or_else(|| {
         let mut name = format!("{}-{}", args.experiment, args.preset.name());
+        // mdp-FILE-quick: one folder per MDP file.
+        if let Some(stem) = args.mdp.as_ref().and_then(|p| p.file_stem()) {
+            name = format!(
+                "{}-{}-{}",
+                args.experiment,
+                stem.to_string_lossy(),
+                args.preset.name()
+            );
+        }
         for s in &config.sweeps {
             name.push('-');
             name.push_str(&s.key);
@@ -240,17 +300,22 @@ fn configure(args: &ExperimentArgs) -> rcal::Result<(ExperimentConfig, RunOption
 
 /// Run `rcal experiment`.
 pub fn run(args: ExperimentArgs, registry: &rcal::registry::Registry) -> rcal::Result<()> {
-    let (config, options) = configure(&args)?;
+    let mdp = user_mdp(&args)?;
+    let (config, options) = configure(&args, mdp.as_ref())?;
     if options.threads == Some(0) {
         return Err(invalid("--threads must be at least 1".into()));
     }
     if let Some(t) = options.threads {
         rcal::limits::at_most("--threads", t, rcal::limits::MAX_THREADS, "threads")?;
     }
+    // The mdp experiment on the file's MDP, its expert checked (the criterion must be defined).
+    let experiment = match mdp {
+        Some(m) => experiments::Experiment::on_mdp(config.clone(), m)?,
+        None => experiments::Experiment::new(config.clone()),
+    }
+    .with_registry(registry);
     if args.dry_run {
-        let plan = experiments::Experiment::new(config.clone())
-            .with_registry(registry)
-            .plan()?;
+        let plan = experiment.plan()?;
         let mut text = serde_json::to_string_pretty(&config).expect("serialises");
         text.push('\n');
         for s in plan.series() {
@@ -282,9 +347,7 @@ pub fn run(args: ExperimentArgs, registry: &rcal::registry::Registry) -> rcal::R
         return super::print(&text);
     }
     let progress = Progress::default();
-    let summary = experiments::Experiment::new(config.clone())
-        .with_registry(registry)
-        .run(&options, &progress)?;
+    let summary = experiment.run(&options, &progress)?;
     progress.finish(&summary, &options)
 }
 

@@ -48,7 +48,8 @@ enum Command {
     /// Work with tabular MDP files: solve them.
     #[command(subcommand)]
     Mdp(mdp::MdpCommand),
-    /// Run one of the paper's experiments (or a sweep): parallel, resumable, shardable; writes
+    /// Run one of the paper's experiments, or its protocol on your own MDP file (`experiment mdp
+    /// --mdp FILE.json`), or a sweep: parallel, resumable, shardable; writes
     /// runs.jsonl, summary.json, the table and the plots.
     Experiment(Box<experiment::ExperimentArgs>),
     /// Merge the runs of experiment folders (the shards of one configuration) into one summary,

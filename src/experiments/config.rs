@@ -8,8 +8,10 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
 use super::ExperimentError;
+use super::environment::MdpSource;
 use crate::env::GarnetParams;
 use crate::limits;
+use crate::mdp::SparseMdp;
 use crate::params::{self, ParamError, ParamGuard};
 
 /// The four experiments of the paper (section 5).
@@ -27,10 +29,16 @@ pub enum ExperimentKind {
     /// Structured Garnets with random trajectories added to `D_P` (figures 5 and 6).
     #[serde(rename = "garnet-random")]
     GarnetRandom,
+    /// The protocol on an MDP of your own ([`ExperimentConfig::for_mdp`], `rcal experiment mdp
+    /// --mdp FILE.json`): `D_P = D_E`, plus `random_trajectories` uniform-policy trajectories when
+    /// that is not 0.
+    #[serde(rename = "mdp")]
+    Mdp,
 }
 
 impl ExperimentKind {
-    /// Every experiment, in the order of the paper.
+    /// The paper's four experiments, in its order (the `mdp` experiment, on an MDP of your own, is
+    /// [`ExperimentKind::Mdp`]).
     pub const ALL: [ExperimentKind; 4] = [
         ExperimentKind::Highway,
         ExperimentKind::HighwayRandom,
@@ -45,6 +53,7 @@ impl ExperimentKind {
             ExperimentKind::HighwayRandom => "highway-random",
             ExperimentKind::Garnet => "garnet",
             ExperimentKind::GarnetRandom => "garnet-random",
+            ExperimentKind::Mdp => "mdp",
         }
     }
 
@@ -53,7 +62,8 @@ impl ExperimentKind {
         matches!(self, ExperimentKind::Garnet | ExperimentKind::GarnetRandom)
     }
 
-    /// `true` when random-policy trajectories are added to `D_P`.
+    /// `true` when random-policy trajectories are always added to `D_P` (the `-random`
+    /// experiments; on `mdp`, [`ExperimentConfig::adds_random`] says).
     pub fn adds_random(self) -> bool {
         matches!(
             self,
@@ -64,8 +74,12 @@ impl ExperimentKind {
     /// The environment family: 0 for the Highway, 1 for Garnets. Expert datasets are drawn from
     /// streams keyed by the family, not by the experiment, so `highway` and `highway-random`
     /// (and `garnet`, `garnet-random`) share their expert datasets `D_E`, as in the paper.
+    /// The `mdp` experiment is family 2.
     pub(crate) fn family(self) -> u64 {
-        u64::from(self.is_garnet())
+        match self {
+            ExperimentKind::Mdp => 2,
+            _ => u64::from(self.is_garnet()),
+        }
     }
 
     /// A stable code of the experiment, for random-stream coordinates.
@@ -75,6 +89,7 @@ impl ExperimentKind {
             ExperimentKind::HighwayRandom => 1,
             ExperimentKind::Garnet => 2,
             ExperimentKind::GarnetRandom => 3,
+            ExperimentKind::Mdp => 4,
         }
     }
 }
@@ -88,12 +103,12 @@ impl fmt::Display for ExperimentKind {
 impl FromStr for ExperimentKind {
     type Err = ExperimentError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        ExperimentKind::ALL
-            .into_iter()
+        let every = || ExperimentKind::ALL.into_iter().chain([ExperimentKind::Mdp]);
+        every()
             .find(|k| k.name() == s)
             .ok_or_else(|| ExperimentError::UnknownExperiment {
                 name: s.to_string(),
-                known: ExperimentKind::ALL.iter().map(|k| k.name()).collect(),
+                known: every().map(|k| k.name()).collect(),
             })
     }
 }
@@ -315,6 +330,11 @@ pub struct ExperimentConfig {
     /// as in the paper (garnet.md); fix some (`actions`, `dims`, `sizes`, `branching`, `sigma`,
     /// `rewarded_states`) to run the protocol on a family of Garnets of your choice.
     pub garnet: GarnetParams,
+    /// The `mdp` experiment's MDP: its content hash (part of the [`id`](Self::id)), sizes and
+    /// file; `None` on the paper's experiments (and then not written, so their ids are
+    /// unchanged).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mdp: Option<MdpSource>,
 }
 
 impl ExperimentConfig {
@@ -350,7 +370,28 @@ impl ExperimentConfig {
             random_length: 10,
             gamma: 0.99,
             garnet: GarnetParams::default(),
+            mdp: None,
         }
+    }
+
+    /// The `mdp` experiment on `mdp` under `preset`: the Highway's sizes (`K`, the `H_E` grid,
+    /// `K_E = 5`), the MDP's own `gamma`, no random trajectories (set `random_trajectories` to
+    /// add some), and the MDP's [`MdpSource`] (its content hash, no file). Run it with
+    /// [`Experiment::on_mdp`](super::Experiment::on_mdp).
+    pub fn for_mdp(mdp: &SparseMdp, preset: Preset) -> Self {
+        ExperimentConfig {
+            gamma: mdp.gamma(),
+            random_trajectories: 0,
+            mdp: Some(MdpSource::of(mdp)),
+            ..ExperimentConfig::preset(ExperimentKind::Mdp, preset)
+        }
+    }
+
+    /// `true` when `D_P` adds random-policy trajectories: on the `-random` experiments, and on
+    /// `mdp` when `random_trajectories` is not 0.
+    pub fn adds_random(&self) -> bool {
+        self.experiment.adds_random()
+            || (self.experiment == ExperimentKind::Mdp && self.random_trajectories > 0)
     }
 
     /// The number of MDPs: `garnets` on the Garnet experiments, 1 on the Highway.
@@ -364,8 +405,22 @@ impl ExperimentConfig {
 
     /// A short hash of the configuration (hex), recorded in every run; runs of different
     /// configurations are never mixed.
+    ///
+    /// The `mdp` experiment's file path is recorded but not part of the id (the MDP's content
+    /// hash is), so shards run from different folders still merge.
     pub fn id(&self) -> String {
-        let text = serde_json::to_string(self).expect("a configuration serialises");
+        let text = match &self.mdp {
+            Some(m) if m.path.is_some() => {
+                let mut c = self.clone();
+                c.mdp = Some(MdpSource {
+                    path: None,
+                    ..m.clone()
+                });
+                serde_json::to_string(&c)
+            }
+            _ => serde_json::to_string(self),
+        }
+        .expect("a configuration serialises");
         format!("{:016x}", fnv1a(text.as_bytes()))
     }
 }
@@ -401,7 +456,27 @@ impl ParamGuard for ExperimentConfig {
             return Err(ParamError::new("algorithms", a, "is listed twice"));
         }
         params::at_least_one("expert_trajectories", self.expert_trajectories)?;
-        params::at_least_one("random_trajectories", self.random_trajectories)?;
+        // The `mdp` experiment adds random trajectories only when asked (0: none).
+        if self.experiment != ExperimentKind::Mdp {
+            params::at_least_one("random_trajectories", self.random_trajectories)?;
+        }
+        match (self.experiment, &self.mdp) {
+            (ExperimentKind::Mdp, None) => {
+                return Err(ParamError::new(
+                    "mdp",
+                    "null",
+                    "the mdp experiment needs its MDP: start from ExperimentConfig::for_mdp",
+                ));
+            }
+            (ExperimentKind::Mdp, Some(_)) | (_, None) => {}
+            (kind, Some(m)) => {
+                return Err(ParamError::new(
+                    "mdp",
+                    &m.hash,
+                    format!("is the mdp experiment's MDP: {kind} runs on its own MDPs"),
+                ));
+            }
+        }
         params::at_least_one("random_length", self.random_length)?;
         params::discount("gamma", self.gamma)?;
         // Every dataset is allocated whole: bound it before anything runs.
@@ -491,7 +566,7 @@ mod tests {
         let e = "higway".parse::<ExperimentKind>().unwrap_err();
         assert_eq!(
             e.to_string(),
-            "unknown experiment `higway` (known: highway, highway-random, garnet, garnet-random)"
+            "unknown experiment `higway` (known: highway, highway-random, garnet, garnet-random, mdp)"
         );
     }
 

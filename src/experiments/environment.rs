@@ -1,8 +1,9 @@
 //! The MDPs an experiment runs on, and the demonstrations of one run.
 
 use rand::RngCore;
+use serde::{Deserialize, Serialize};
 
-use super::config::{ExperimentConfig, ExperimentKind};
+use super::config::{ExperimentConfig, ExperimentKind, fnv1a};
 use crate::data::{Demonstrations, sample_trajectories};
 use crate::env::{Garnet, GarnetParams, Highway};
 use crate::error::{Error, Result};
@@ -39,6 +40,106 @@ where
     }
 }
 
+/// One MDP of your own is an environment of one MDP (the `mdp` experiment): MDP 0 under every
+/// seed.
+impl Environment for SparseMdp {
+    fn mdp(&self, _index: usize, _seed: u64) -> Result<SparseMdp> {
+        Ok(self.clone())
+    }
+}
+
+/// What identifies the `mdp` experiment's MDP in its configuration.
+///
+/// `hash` is the 64-bit FNV-1a hash (hex) of the MDP written as [`rcal-mdp/1`](crate::mdp::format)
+/// by [`to_string`](crate::mdp::format::to_string), which gives the same bytes for the same MDP:
+/// it changes with any transition, reward, feature or `gamma` (not with the file's layout), and
+/// it is part of the configuration's id, so an output folder never mixes runs of two MDPs.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MdpSource {
+    /// The content hash, 16 hex digits.
+    pub hash: String,
+    /// `N_S`.
+    pub num_states: usize,
+    /// `N_A`.
+    pub num_actions: usize,
+    /// The file the MDP was read from, as given (`None` for an MDP made in code). Recorded in
+    /// `config.json`, not part of the configuration's id.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub path: Option<String>,
+}
+
+impl MdpSource {
+    /// The identity of `mdp` (no file).
+    pub fn of(mdp: &SparseMdp) -> Self {
+        let text = crate::mdp::format::to_string(mdp);
+        MdpSource {
+            hash: format!("{:016x}", fnv1a(text.as_bytes())),
+            num_states: mdp.num_states(),
+            num_actions: mdp.num_actions(),
+            path: None,
+        }
+    }
+
+    /// The same, read from `path`.
+    pub fn with_path(self, path: impl Into<String>) -> Self {
+        MdpSource {
+            path: Some(path.into()),
+            ..self
+        }
+    }
+
+    /// `Ok` when `mdp` is this MDP (same hash), else an error saying what changed.
+    pub fn check(&self, mdp: &SparseMdp) -> Result<()> {
+        let now = MdpSource::of(mdp);
+        if now.hash == self.hash {
+            return Ok(());
+        }
+        let from = self
+            .path
+            .as_deref()
+            .map_or_else(String::new, |p| format!(" ({p})"));
+        Err(Error::Other(format!(
+            "the MDP{from} is not the configuration's: its content hash is {} ({} states, {} actions), the configuration's {} ({} states, {} actions); a changed MDP is another experiment: use another output folder",
+            now.hash, now.num_states, now.num_actions, self.hash, self.num_states, self.num_actions
+        )))
+    }
+}
+
+/// The `mdp` experiment's MDP read again from its recorded file (for
+/// [`Experiment::new`](super::Experiment::new)), checked against the recorded hash.
+pub(crate) struct MdpFile {
+    pub(crate) source: Option<MdpSource>,
+    pub(crate) gamma: f64,
+}
+
+impl Environment for MdpFile {
+    fn mdp(&self, _index: usize, _seed: u64) -> Result<SparseMdp> {
+        let Some(source) = &self.source else {
+            return Err(Error::Other(
+                "the mdp experiment needs its MDP: start from ExperimentConfig::for_mdp".into(),
+            ));
+        };
+        let Some(path) = &source.path else {
+            return Err(Error::Other(
+                "the mdp experiment's MDP was given in code, not read from a file: run it with Experiment::on_mdp".into(),
+            ));
+        };
+        let mdp = crate::mdp::format::load(path)?;
+        source.check(&mdp)?;
+        with_gamma(mdp, self.gamma)
+    }
+}
+
+/// `mdp` at the configuration's `gamma` (unchanged when it is the MDP's own).
+pub(crate) fn with_gamma(mdp: SparseMdp, gamma: f64) -> Result<SparseMdp> {
+    if mdp.gamma() == gamma {
+        Ok(mdp)
+    } else {
+        Ok(mdp.with_gamma(gamma)?)
+    }
+}
+
 /// The paper's MDPs: the Highway (highway.md) at the configuration's `gamma`, or Garnet `g`
 /// (garnet.md, with the configuration's generator parameters) generated from the seed
 /// [`garnet_seed`](Self::garnet_seed)`(seed, g)`, the first `u64` of the stream `[1, g]`.
@@ -70,6 +171,11 @@ impl StandardEnvironment {
 
 impl Environment for StandardEnvironment {
     fn mdp(&self, index: usize, seed: u64) -> Result<SparseMdp> {
+        if self.experiment == ExperimentKind::Mdp {
+            return Err(Error::Other(
+                "the mdp experiment runs on an MDP of your own, not a standard one: run it with Experiment::on_mdp (or Experiment::new on a configuration with the MDP's file)".into(),
+            ));
+        }
         if self.experiment.is_garnet() {
             let params = GarnetParams {
                 gamma: self.gamma,
@@ -88,7 +194,8 @@ impl Environment for StandardEnvironment {
 /// `D_E`: `K_E` expert trajectories of length `h_e` (ids `0..K_E`), from the stream
 /// `[2, family, garnet, h_e, dataset]`; on the `-random` experiments, `D_P` adds
 /// `random_trajectories` uniform-policy trajectories of length `random_length` (ids from `K_E`),
-/// from the stream `[3, family, garnet, h_e, dataset]`. `garnet` is 0 on the Highway.
+/// from the stream `[3, family, garnet, h_e, dataset]`. `garnet` is 0 on the Highway (and on
+/// `mdp`, which adds random trajectories when `random_trajectories` is not 0).
 pub fn dataset(
     config: &ExperimentConfig,
     mdp: &SparseMdp,
@@ -109,7 +216,7 @@ pub fn dataset(
     let mut rng = rng::stream(config.seed, &[&[TAG_EXPERT][..], &coords].concat());
     let expert_data =
         sample_trajectories(mdp, expert, config.expert_trajectories, h_e, 0, &mut rng);
-    let extra = if config.experiment.adds_random() {
+    let extra = if config.adds_random() {
         let mut rng = rng::stream(config.seed, &[&[TAG_RANDOM][..], &coords].concat());
         let uniform = UniformPolicy {
             num_actions: mdp.num_actions(),

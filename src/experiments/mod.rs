@@ -14,6 +14,7 @@
 //! | `highway-random` | the same | the same | `D_E` + 100 uniform-policy trajectories of length 10 |
 //! | `garnet` | `G` structured Garnets | 1 expert trajectory of length `H_E` | `D_E` |
 //! | `garnet-random` | the same | the same | `D_E` + 100 uniform-policy trajectories of length 10 |
+//! | `mdp` | an MDP of your own ([`Experiment::on_mdp`], `rcal experiment mdp --mdp FILE.json`) | `K_E = 5` expert trajectories of length `H_E` | `D_E`, + `random_trajectories` uniform-policy trajectories when not 0 |
 //!
 //! Every trajectory starts from a uniformly drawn state.
 //!
@@ -29,8 +30,8 @@
 //! | the random-policy trajectories | `[3, family, g, H_E, k]` |
 //! | the algorithm's own stream (`fit`'s `rng`) | `[4, experiment, g, H_E, k, fnv(algorithm), fnv(sweep)]` |
 //!
-//! `family` is 0 on the Highway and 1 on Garnets, `g = 0` on the Highway, `k` the dataset,
-//! `experiment` 0 to 3 in the order of the table above, `fnv` the 64-bit FNV-1a hash of the
+//! `family` is 0 on the Highway, 1 on Garnets and 2 on `mdp`, `g = 0` on the Highway and `mdp`,
+//! `k` the dataset, `experiment` 0 to 4 in the order of the table above, `fnv` the 64-bit FNV-1a hash of the
 //! algorithm's name and of the swept values as JSON. So the datasets at one `(g, H_E, k)` are the
 //! same for every algorithm and every swept value (algorithms are compared on identical data), and
 //! the `-random` experiments add their random trajectories to the very `D_E` of the plain ones.
@@ -94,7 +95,7 @@ pub use config::{
     DEFAULT_ALGORITHMS, ExperimentConfig, ExperimentKind, GARNET_HORIZONS, HIGHWAY_HORIZONS,
     Preset, Shard, Sweep, parse_assignment, parse_value,
 };
-pub use environment::{Environment, StandardEnvironment, dataset};
+pub use environment::{Environment, MdpSource, StandardEnvironment, dataset};
 pub use plan::{Applicability, Builder, Plan, RunKey, Series};
 pub use records::RunRecord;
 pub use runner::{Experiment, Observer, PlanInfo, RunOptions, run};

@@ -12,7 +12,7 @@ use serde_json::{Map, Value};
 
 use super::ExperimentError;
 use super::config::{ExperimentConfig, ExperimentKind, Shard, fnv1a};
-use super::environment::{Environment, StandardEnvironment, TAG_FIT, dataset};
+use super::environment::{Environment, MdpFile, StandardEnvironment, TAG_FIT, dataset, with_gamma};
 use super::plan::{Applicability, Builder, Plan, RunKey, RunSpec, Series};
 use super::records::{self, RunRecord, Writer};
 use super::summary::{Manifest, Summary, write_outputs};
@@ -126,13 +126,74 @@ impl std::fmt::Debug for Experiment<'_> {
 
 impl<'a> Experiment<'a> {
     /// The experiment of `config` on the paper's MDPs with the crate's algorithms.
+    ///
+    /// On the `mdp` experiment, the MDP is read from the configuration's recorded file
+    /// ([`MdpSource::path`](super::MdpSource::path)) and checked against its hash when the runs start; to give the MDP
+    /// itself, use [`on_mdp`](Self::on_mdp).
     pub fn new(config: ExperimentConfig) -> Self {
-        let environment = Box::new(StandardEnvironment::of(&config));
+        let environment: Box<dyn Environment + 'a> = if config.experiment == ExperimentKind::Mdp {
+            Box::new(MdpFile {
+                source: config.mdp.clone(),
+                gamma: config.gamma,
+            })
+        } else {
+            Box::new(StandardEnvironment::of(&config))
+        };
         Experiment {
             config,
             environment,
             builder: Box::new(registry::build),
         }
+    }
+
+    /// The `mdp` experiment of `config` (from [`ExperimentConfig::for_mdp`]) on `mdp`, with the
+    /// crate's algorithms: the paper's protocol on an MDP of your own (any
+    /// [`Mdp`](crate::mdp::Mdp) converts with [`SparseMdp::from_mdp`]).
+    ///
+    /// The expert is solved by policy iteration (at the configuration's `gamma`) and refused when
+    /// it makes the criterion `T` undefined (`|E_rho[V^{pi_E}]|` below
+    /// [`CRITERION_FLOOR`](crate::evaluation::CRITERION_FLOOR)` * max(1, max |R|)`: a zero
+    /// reward, say); also refused: a configuration of another experiment, or of another MDP
+    /// (its [`MdpSource`](super::MdpSource) hash).
+    ///
+    /// ```
+    /// use rcal::experiments::{Experiment, ExperimentConfig, Preset, RunOptions};
+    /// let mdp = rcal::mdp::format::from_str(
+    ///     r#"{"format": "rcal-mdp/1", "num_states": 2, "num_actions": 2, "gamma": 0.9,
+    ///         "rewards": [[0, 1], [1, 0]],
+    ///         "transitions": [[[[0, 1]], [[1, 1]]], [[[1, 1]], [[0, 1]]]]}"#,
+    /// )?;
+    /// let mut config = ExperimentConfig::for_mdp(&mdp, Preset::Quick);
+    /// config.algorithms = vec!["rcal".into(), "tree".into()];
+    /// config.horizons = vec![5, 20];
+    /// config.datasets = 2;
+    /// config.random_trajectories = 10; // D_P adds 10 uniform-policy trajectories of length 10
+    /// # let dir = std::env::temp_dir().join(format!("rcal-doc-on-mdp-{}", std::process::id()));
+    /// # let out = dir.to_str().unwrap();
+    /// let summary = Experiment::on_mdp(config, mdp)?.run(&RunOptions::new(out), &())?;
+    /// assert_eq!(summary.finished_runs, 2 * 2 * 2);
+    /// # std::fs::remove_dir_all(&dir).ok();
+    /// # Ok::<(), rcal::Error>(())
+    /// ```
+    pub fn on_mdp(config: ExperimentConfig, mdp: SparseMdp) -> Result<Self> {
+        if config.experiment != ExperimentKind::Mdp {
+            return Err(ExperimentError::Invalid(format!(
+                "Experiment::on_mdp runs the mdp experiment, not {}: start from ExperimentConfig::for_mdp",
+                config.experiment
+            ))
+            .into());
+        }
+        config.check()?;
+        let source = config
+            .mdp
+            .as_ref()
+            .expect("checked: the mdp experiment has its MDP");
+        source.check(&mdp)?;
+        let mdp = with_gamma(mdp, config.gamma)?;
+        let evaluator = Evaluator::new(&mdp)
+            .map_err(|e| Error::Other(format!("solving the MDP's expert: {e}")))?;
+        check_criterion(&evaluator)?;
+        Ok(Experiment::new(config).with_environment(mdp))
     }
 
     /// Run on the MDPs of `environment` instead (MDP `i` for `i` in `0..num_mdps`).
@@ -316,6 +377,25 @@ pub fn run(
     Experiment::new(config.clone()).run(options, observer)
 }
 
+/// Refuse an MDP whose expert makes the criterion `T` undefined (algorithms.md): every run would
+/// fail.
+fn check_criterion(evaluator: &Evaluator<'_>) -> Result<()> {
+    if evaluator.criterion_defined() {
+        return Ok(());
+    }
+    let rmax = evaluator
+        .mdp()
+        .rewards()
+        .iter()
+        .fold(0.0f64, |m, r| m.max(r.abs()));
+    Err(ExperimentError::Invalid(format!(
+        "the criterion T is undefined on this MDP: the expert's mean value E_rho[V^pi_E] = {} is below {} in absolute value (CRITERION_FLOOR * max(1, max |R|)); give the MDP rewards under which the expert's mean value is not 0",
+        crate::limits::number(evaluator.expert_value()),
+        crate::limits::number(crate::evaluation::CRITERION_FLOOR * rmax.max(1.0))
+    ))
+    .into())
+}
+
 struct Shared<'s> {
     config: &'s ExperimentConfig,
     plan: &'s Plan,
@@ -344,6 +424,7 @@ impl Shared<'_> {
         }
         let name = match self.plan.garnet_of(index) {
             Some(g) => format!("garnet {g}"),
+            None if self.config.experiment == ExperimentKind::Mdp => "the MDP".to_string(),
             None => format!("the {} MDP", self.config.experiment),
         };
         let context = |e: Error| Error::Other(format!("{name}: {e}"));
@@ -355,6 +436,9 @@ impl Shared<'_> {
             Ok(ev) => ev,
             Err(e) => return self.fail(context(Error::Other(format!("solving the expert: {e}")))),
         };
+        if let Err(e) = check_criterion(&evaluator) {
+            return self.fail(context(e));
+        }
         let expert =
             match DeterministicPolicy::new(evaluator.expert().policy.clone(), mdp.num_actions()) {
                 Ok(p) => p,

@@ -31,8 +31,8 @@
 //! | the algorithm's own stream (`fit`'s `rng`) | `[4, experiment, g, H_E, k, fnv(algorithm), fnv(sweep)]` |
 //!
 //! `family` is 0 on the Highway, 1 on Garnets and 2 on `mdp`, `g = 0` on the Highway and `mdp`,
-//! `k` the dataset, `experiment` 0 to 4 in the order of the table above, `fnv` the 64-bit FNV-1a hash of the
-//! algorithm's name and of the swept values as JSON. So the datasets at one `(g, H_E, k)` are the
+//! `k` the dataset, `experiment` 0 to 4 in the order of the table above, `fnv` the 64-bit FNV-1a
+//! hash of the algorithm's name and of the swept values as JSON. So the datasets at one `(g, H_E, k)` are the
 //! same for every algorithm and every swept value (algorithms are compared on identical data), and
 //! the `-random` experiments add their random trajectories to the very `D_E` of the plain ones.
 //! [`dataset`] rebuilds the demonstrations of any run.

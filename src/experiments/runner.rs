@@ -128,8 +128,8 @@ impl<'a> Experiment<'a> {
     /// The experiment of `config` on the paper's MDPs with the crate's algorithms.
     ///
     /// On the `mdp` experiment, the MDP is read from the configuration's recorded file
-    /// ([`MdpSource::path`](super::MdpSource::path)) and checked against its hash when the runs start; to give the MDP
-    /// itself, use [`on_mdp`](Self::on_mdp).
+    /// ([`MdpSource::path`](super::MdpSource::path)) and checked against its hash when the runs
+    /// start; to give the MDP itself, use [`on_mdp`](Self::on_mdp).
     pub fn new(config: ExperimentConfig) -> Self {
         let environment: Box<dyn Environment + 'a> = if config.experiment == ExperimentKind::Mdp {
             Box::new(MdpFile {

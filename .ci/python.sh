@@ -20,6 +20,8 @@ export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$root/target}"
 (cd python && cargo fmt --check)
 cargo build --release --bin rcal
 export RCAL_BIN="$CARGO_TARGET_DIR/release/rcal"
-cd python
-"$work/venv/bin/python" -c "import rcal; print('rcal', rcal.__version__, 'Highway mean V*', rcal.Highway().solve()[0].mean())"
-"$work/venv/bin/python" -m pytest -q tests
+# Run outside the checkout, so that `import rcal` is the installed package (from python/, the
+# source folder python/rcal would shadow it, with whatever extension a `maturin develop` left there).
+cd "$work"
+"$work/venv/bin/python" -c "import rcal; print('rcal', rcal.__version__, 'from', rcal.__file__, 'Highway mean V*', rcal.Highway().solve()[0].mean())"
+"$work/venv/bin/python" -m pytest -q -p no:cacheprovider "$root/python/tests"

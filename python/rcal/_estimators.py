@@ -191,7 +191,8 @@ class RCAL(_Estimator):
       sample_weight=...)``, ``predict(X)``), cloned and fitted each round on ``X = [state
       features, encoded action]`` (a classifier gets targets ``-1, +1`` and must predict them;
       a regressor, by ``sklearn.base.is_regressor``, gets the subgradient's values; an
-      estimator whose ``random_state`` is None gets one drawn from ``fit``'s seed each round);
+      estimator whose ``random_state`` is None gets one each round, drawn from the random
+      stream of ``fit``'s seed that rcal hands the weak learner);
     - ``gamma`` (None: the MDP's): discount of the empirical rewards;
     - ``margin`` (``"unit"``), ``regularizer`` (``"reward-sparsity"`` or ``"none"``);
     - ``step_scale``, ``step_exponent`` (1, 1): steps ``step_scale / (i + 1) ** step_exponent``;

@@ -1,22 +1,25 @@
 //! Algorithms by name and parameters, and fitted models.
 //!
-//! The one place that maps the Python estimators onto rcal's algorithms: `apprentice()` (by
-//! name and a flat JSON object of parameters, as `rcal fit --set` and the experiments do) and
-//! `boost_python()` (the booster around a Python weak learner).
+//! The one place that maps the Python estimators onto rcal's algorithms, all through one
+//! [`Registry`] ([`registry()`]: rcal's built-ins and the weak learner `"python"`):
+//! `apprentice()` (by name and a flat JSON object of parameters, as `rcal fit --set` and the
+//! experiments do) and `boost_python()` (the booster around a Python weak learner).
 
 use std::path::PathBuf;
-use std::sync::Arc;
+use std::sync::{Arc, LazyLock};
 
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 use serde_json::{Map, Value};
 
-use rcal::algorithms::{ALGORITHMS, Apprentice, FittedModel, Rcal, Task, build};
-use rcal::boosting::{BoostParams, Booster, Observer, PowerDecay, Round, Stats};
+use rcal::boosting::{Observer, Round, Stats};
 use rcal::data::{Demonstrations, Transition};
+use rcal::mdp::Task;
+use rcal::model::{Apprentice, FittedModel};
+use rcal::registry::Registry;
 
-use crate::learner::{ActionEncoding, PyLearner, UNSAVEABLE};
+use crate::learner::{ActionEncoding, PyLearner, PythonLearner, UNSAVEABLE, lend};
 use crate::mdp::{PyMdp, int_array};
 use crate::{to_py, value_error};
 
@@ -246,9 +249,20 @@ const LEARNER_OPTIONS: [&str; 5] = [
     "ridge",
 ];
 
+/// The package's registry: rcal's built-ins, and [`PythonLearner`] as the weak learner
+/// `"python"`.
+pub(crate) fn registry() -> &'static Registry {
+    static REGISTRY: LazyLock<Registry> = LazyLock::new(|| {
+        let mut r = Registry::builtin();
+        r.learner::<PythonLearner>("python");
+        r
+    });
+    &REGISTRY
+}
+
 /// The apprentice `name` with `overrides` (the registry's entry point).
 fn apprentice(name: &str, overrides: &Map<String, Value>) -> rcal::Result<Box<dyn Apprentice>> {
-    build(name, overrides)
+    registry().build(name, overrides)
 }
 
 /// RCAL or boosted classification around a Python weak learner.
@@ -274,55 +288,35 @@ fn boost_python(
             }
         }
     }
-    overrides.remove("learner");
-    let rcal = Rcal::from_overrides(name, &overrides).map_err(to_py)?;
-    let p = rcal.params().clone();
     let m = mdp.mdp.clone();
-    let learner = PyLearner::new(
+    let learner = Arc::new(PyLearner::new(
         py,
         estimator,
         encoding,
         m.features().view(),
         m.num_actions(),
-        seed,
-    )?;
+    )?);
     let error = learner.error.clone();
-    let booster = Booster {
-        learner,
-        margin: p.margin,
-        regularizer: p.regularizer,
-        steps: PowerDecay {
-            scale: p.step_scale,
-            exponent: p.step_exponent,
-        },
-        params: BoostParams {
-            lambda: p.lambda,
-            rounds: p.rounds,
-            gamma: p.gamma,
-        },
-    };
-    let ensemble = py.detach(|| booster.fit_observed(&Task::new(&m), &demos, rounds));
+    let lent = lend(learner);
+    overrides.insert("learner".into(), Value::from("python"));
+    overrides.insert("estimator".into(), Value::from(lent.handle()));
+    let booster = registry().rcal(name, &overrides).map_err(to_py)?;
+    let fitted = py.detach(|| {
+        let mut rng = rcal::rng::seeded(seed);
+        booster.fit_observed(&Task::new(&m), &demos, &mut rng, rounds)
+    });
+    drop(lent);
     if let Some(e) = error.lock().expect("no poisoning").take() {
         return Err(e);
     }
-    let ensemble = ensemble.map_err(|e| to_py(e.into()))?;
-    let mut parameters = rcal.parameters();
-    if let Some(obj) = parameters.as_object_mut() {
-        for key in LEARNER_OPTIONS {
-            obj.insert(key.into(), Value::Null);
-        }
-        obj.insert("learner".into(), Value::from("python"));
+    let mut model = fitted.map_err(to_py)?;
+    if let Some(obj) = model.parameters.as_object_mut() {
         obj.insert(
             "estimator".into(),
             Value::from(estimator.repr()?.to_string()),
         );
     }
-    Ok(FittedModel::new(
-        rcal.name(),
-        parameters,
-        &Task::new(&m),
-        Box::new(ensemble),
-    ))
+    Ok(model)
 }
 
 /// Fit `algorithm` with `parameters` (JSON text of a flat object) on `expert` (`D_E`) and the
@@ -381,10 +375,13 @@ fn fit(
             (model, true)
         }
         None if booster => {
-            let rcal = Rcal::from_overrides(algorithm, &overrides).map_err(to_py)?;
+            let rcal = registry().rcal(algorithm, &overrides).map_err(to_py)?;
             let m = mdp.mdp.clone();
             let model = py
-                .detach(|| rcal.fit_observed(&Task::new(&m), &demos, &mut rounds))
+                .detach(|| {
+                    let mut rng = rcal::rng::seeded(seed);
+                    rcal.fit_observed(&Task::new(&m), &demos, &mut rng, &mut rounds)
+                })
                 .map_err(to_py)?;
             (model, false)
         }
@@ -478,6 +475,6 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_parameters, m)?)?;
     m.add_function(wrap_pyfunction!(check_parameters, m)?)?;
     m.add_function(wrap_pyfunction!(time_fit, m)?)?;
-    m.add("ALGORITHMS", ALGORITHMS.to_vec())?;
+    m.add("ALGORITHMS", registry().apprentices())?;
     Ok(())
 }

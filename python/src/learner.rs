@@ -8,8 +8,15 @@
 //! booster's and the final policy's evaluations are table look-ups rather than Python calls. A
 //! state whose features are not in the table (a model used on another MDP) calls `predict`.
 //!
-//! An estimator with a `random_state` parameter left at `None` gets one drawn from the fit's
-//! seed each round (`rcal::rng::stream(seed, [round])`), so a fit is reproducible.
+//! An estimator with a `random_state` parameter left at `None` gets one each round, drawn from
+//! the random stream the booster hands to [`WeakLearner::fit`] (the fit's
+//! `rcal::rng::seeded(seed)`), so a fit is reproducible.
+//!
+//! The booster reaches the estimator through rcal's registry: [`PythonLearner`] is registered as
+//! the weak learner `"python"`. A registered learner is made from JSON options, and a live Python
+//! object is not JSON, so its one option `estimator` is a handle: [`lend`] puts the estimator's
+//! [`PyLearner`] in a process-wide table for the length of one fit, and deserialising
+//! `{"estimator": handle}` looks it up there.
 //!
 //! A fitted model holds Python objects, so it cannot be saved as JSON: serialising one fails
 //! with a message saying so.
@@ -17,7 +24,7 @@
 use std::collections::HashMap;
 use std::fmt;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, LazyLock, Mutex};
 
 use ndarray::{Array2, ArrayView2};
 use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyUntypedArrayMethods};
@@ -98,10 +105,6 @@ pub struct PyLearner {
     classifier: bool,
     encoding: ActionEncoding,
     table: Arc<StateTable>,
-    /// The fit's seed, and the next round: an estimator whose `random_state` is `None` gets one
-    /// drawn from `rcal::rng::stream(seed, [round])` each round.
-    seed: u64,
-    round: AtomicU64,
     /// The first Python exception raised by the estimator (re-raised after the fit).
     pub error: Arc<Mutex<Option<PyErr>>>,
 }
@@ -123,7 +126,6 @@ impl PyLearner {
         encoding: ActionEncoding,
         features: ArrayView2<'_, f64>,
         num_actions: usize,
-        seed: u64,
     ) -> PyResult<Self> {
         for method in ["fit", "predict"] {
             if !estimator.hasattr(method)? {
@@ -167,8 +169,6 @@ impl PyLearner {
                 rows,
                 inputs,
             }),
-            seed,
-            round: AtomicU64::new(0),
             error: Arc::new(Mutex::new(None)),
         })
     }
@@ -182,7 +182,12 @@ impl PyLearner {
         LearnerError::Model(message)
     }
 
-    fn fit_py(&self, py: Python<'_>, rows: &Rows<'_>) -> PyResult<Result<PyModel, LearnerError>> {
+    fn fit_py(
+        &self,
+        py: Python<'_>,
+        rows: &Rows<'_>,
+        rng: &mut dyn RngCore,
+    ) -> PyResult<Result<PyModel, LearnerError>> {
         let x = self
             .encoding
             .encode(rows.features, rows.actions, rows.num_actions)
@@ -190,11 +195,10 @@ impl PyLearner {
         let y = rows.targets.to_vec().into_pyarray(py);
         let w = rows.weights.to_vec().into_pyarray(py);
         let est = self.clone.bind(py).call1((self.estimator.bind(py),))?;
-        let round = self.round.fetch_add(1, Ordering::SeqCst);
         if est.hasattr("get_params")? {
             let params = est.call_method1("get_params", (false,))?;
             if params.contains("random_state")? && params.get_item("random_state")?.is_none() {
-                let state = rcal::rng::stream(self.seed, &[round]).next_u32();
+                let state = rng.next_u32();
                 let kwargs = PyDict::new(py);
                 kwargs.set_item("random_state", state)?;
                 est.call_method("set_params", (), Some(&kwargs))?;
@@ -245,12 +249,103 @@ impl WeakLearner for PyLearner {
         self.classifier
     }
 
-    fn fit(&self, rows: &Rows<'_>) -> Result<PyModel, LearnerError> {
+    fn fit(&self, rows: &Rows<'_>, rng: &mut dyn RngCore) -> Result<PyModel, LearnerError> {
         rows.validate()?;
-        Python::attach(|py| match self.fit_py(py, rows) {
+        Python::attach(|py| match self.fit_py(py, rows, rng) {
             Ok(result) => result,
             Err(e) => Err(self.fail(e)),
         })
+    }
+}
+
+/// The Python learners lent to a fit, by handle.
+static LENT: LazyLock<Mutex<HashMap<u64, Arc<PyLearner>>>> =
+    LazyLock::new(|| Mutex::new(HashMap::new()));
+
+/// The next handle (0 is never lent: it is the default of [`PythonLearner`]).
+static NEXT_HANDLE: AtomicU64 = AtomicU64::new(1);
+
+/// A learner lent to the registry under [`Lent::handle`], until dropped.
+pub struct Lent {
+    handle: u64,
+}
+
+impl Lent {
+    /// The handle, the option `estimator` of the registry's learner `"python"`.
+    pub fn handle(&self) -> u64 {
+        self.handle
+    }
+}
+
+impl Drop for Lent {
+    fn drop(&mut self) {
+        LENT.lock().expect("no poisoning").remove(&self.handle);
+    }
+}
+
+/// Lend `learner` to the registry's learner `"python"` for as long as the returned guard lives.
+pub fn lend(learner: Arc<PyLearner>) -> Lent {
+    let handle = NEXT_HANDLE.fetch_add(1, Ordering::Relaxed);
+    LENT.lock().expect("no poisoning").insert(handle, learner);
+    Lent { handle }
+}
+
+/// The weak learner `"python"` of the package's registry: a Python estimator lent by [`lend`],
+/// named by its handle (its one option, `estimator`). Without one (the default, handle 0) it
+/// cannot be made: the Python estimators set it from their `learner=` argument.
+#[derive(Debug, Clone, Default)]
+pub struct PythonLearner {
+    handle: u64,
+    learner: Option<Arc<PyLearner>>,
+}
+
+/// What `"python"`'s options hold.
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PythonOptions {
+    #[serde(default)]
+    estimator: u64,
+}
+
+impl serde::Serialize for PythonLearner {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        PythonOptions {
+            estimator: self.handle,
+        }
+        .serialize(s)
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for PythonLearner {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let handle = PythonOptions::deserialize(d)?.estimator;
+        match LENT.lock().expect("no poisoning").get(&handle) {
+            Some(l) => Ok(PythonLearner {
+                handle,
+                learner: Some(l.clone()),
+            }),
+            None => Err(serde::de::Error::custom(
+                "the learner \"python\" is a Python estimator: pass the estimator itself as \
+                 `learner=` (an object with fit(X, y, sample_weight=...) and predict(X))",
+            )),
+        }
+    }
+}
+
+impl WeakLearner for PythonLearner {
+    type Model = PyModel;
+
+    fn is_classifier(&self) -> bool {
+        self.learner.as_ref().is_none_or(|l| l.classifier)
+    }
+
+    fn fit(&self, rows: &Rows<'_>, rng: &mut dyn RngCore) -> Result<PyModel, LearnerError> {
+        match &self.learner {
+            Some(l) => l.fit(rows, rng),
+            None => Err(LearnerError::Model(
+                "the learner \"python\" has no estimator".into(),
+            )),
+        }
     }
 }
 

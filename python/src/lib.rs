@@ -8,8 +8,8 @@
 //! | file | what it maps |
 //! |---|---|
 //! | `mdp.rs` | `TabularMDP` (dense or CSR input, the `rcal-mdp/1` format), the Highway, Garnets, solving, sampling, the criterion |
-//! | `fit.rs` | algorithms by name and parameters (`rcal::algorithms::build`), fitted models |
-//! | `learner.rs` | a Python estimator as rcal's `WeakLearner` |
+//! | `fit.rs` | algorithms by name and parameters (one `rcal::registry::Registry`: the built-ins and the learner `"python"`), fitted models |
+//! | `learner.rs` | a Python estimator as rcal's `WeakLearner`, registered as `"python"` |
 //! | `experiment.rs` | `rcal::experiments` |
 
 use pyo3::exceptions::{PyOSError, PyValueError};
@@ -23,10 +23,36 @@ mod mdp;
 /// An rcal error as a Python exception with the same message.
 pub(crate) fn to_py(e: rcal::Error) -> PyErr {
     let message = e.to_string();
-    match e {
-        rcal::Error::Io { .. } => PyOSError::new_err(message),
-        _ => PyValueError::new_err(message),
+    if is_io(&e) {
+        PyOSError::new_err(message)
+    } else {
+        PyValueError::new_err(message)
     }
+}
+
+/// Whether `e` is a file that could not be read or written: rcal's own I/O variant, or an area
+/// error caused by one (`MdpError::Io`, a `ReadError::Io`, ...).
+fn is_io(e: &rcal::Error) -> bool {
+    use rcal::Error as E;
+    if matches!(
+        e,
+        E::Io { .. }
+            | E::File(_)
+            | E::Mdp(rcal::mdp::MdpError::Io(_))
+            | E::Data(rcal::data::DataError::Io(_))
+            | E::Read(rcal::limits::ReadError::Io { .. })
+            | E::Output(rcal::outfile::OutputError::Io { .. })
+    ) {
+        return true;
+    }
+    let mut cause = std::error::Error::source(e);
+    while let Some(c) = cause {
+        if c.is::<rcal::base::IoError>() || c.is::<std::io::Error>() {
+            return true;
+        }
+        cause = c.source();
+    }
+    false
 }
 
 /// A `ValueError` with `message`.

@@ -490,7 +490,8 @@ impl PyMdp {
     /// Write the MDP to `path` in the `rcal-mdp/1` format (atomically).
     fn save(&self, py: Python<'_>, path: std::path::PathBuf) -> PyResult<()> {
         let mdp = self.mdp.clone();
-        py.detach(move || format::save(&mdp, &path)).map_err(to_py)
+        py.detach(move || format::save(&mdp, &path))
+            .map_err(mdp_error)
     }
 
     /// Read an MDP file in the `rcal-mdp/1` format.
@@ -498,7 +499,7 @@ impl PyMdp {
     fn load(py: Python<'_>, path: std::path::PathBuf) -> PyResult<PyMdp> {
         py.detach(move || format::load(&path))
             .map(PyMdp::wrap)
-            .map_err(to_py)
+            .map_err(mdp_error)
     }
 
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
@@ -564,7 +565,7 @@ fn garnet(
     };
     py.detach(move || Garnet::new(&params, seed))
         .map(|g| PyMdp::wrap(g.into_sparse()))
-        .map_err(to_py)
+        .map_err(|e| to_py(e.into()))
 }
 
 /// Sample trajectories: `(trajectory, step, states, actions, next_states)`, int64 arrays.

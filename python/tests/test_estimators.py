@@ -151,6 +151,10 @@ def test_a_scikit_learn_classifier_is_the_weak_learner(highway, demos, tmp_path)
     # X = 4 state features + one-hot action; classifier targets -1, +1
     assert all(shape[1] == 4 + 5 and labels <= {-1.0, 1.0} for shape, labels, _ in seen)
     assert est.model_.python_learner
+    # the booster got the estimator through rcal's registry, as its learner "python"
+    params = json.loads(est.model_.parameters_json)
+    assert params["learner"] == "python" and params["estimator"].startswith("Spy(")
+    assert params["max_depth"] is None and params["rounds"] == 5
     assert set(np.unique(est.policy_)) <= set(range(5))
     with pytest.raises(ValueError, match="cannot be saved as JSON"):
         est.save(tmp_path / "m.json")
@@ -194,6 +198,8 @@ def test_python_learner_errors(highway, demos):
         rcal.RCAL(learner=ZeroOne()).fit(highway, expert)
     with pytest.raises(ValueError, match="no `fit` method"):
         rcal.RCAL(learner=object()).fit(highway, expert)
+    with pytest.raises(ValueError, match="pass the estimator itself as `learner=`"):
+        rcal.RCAL(learner="python").fit(highway, expert)
     with pytest.raises(ValueError, match="does not apply to a Python learner"):
         rcal.RCAL(learner=DecisionTreeClassifier(), max_depth=3).fit(highway, expert)
     with pytest.raises(ValueError, match="action_encoding"):

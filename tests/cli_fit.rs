@@ -3,6 +3,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use approx::assert_abs_diff_eq;
+
 fn rcal(args: &[&str]) -> (bool, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_rcal"))
         .args(args)
@@ -144,7 +146,7 @@ fn demos_fit_evaluate_on_the_highway() {
         v["value"].as_f64().unwrap(),
         v["expert_value"].as_f64().unwrap(),
     );
-    assert!((t - (expert - value) / expert).abs() < 1e-12);
+    assert_abs_diff_eq!(t, (expert - value) / expert, epsilon = 1e-12);
     assert!(value <= expert + 1e-9 && t >= -1e-12, "{out}");
 }
 

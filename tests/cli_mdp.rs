@@ -3,6 +3,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use approx::abs_diff_eq;
+
 const THREE_STATE: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/examples/data/three-state.json"
@@ -71,7 +73,10 @@ fn solves_the_shipped_example_by_both_methods() {
         let sol = solution(&rcal(&["mdp", "solve", THREE_STATE, "--method", method]));
         let values = floats(&sol["values"]);
         for (v, expected) in values.iter().zip([98.01, 99.0, 100.0]) {
-            assert!((v - expected).abs() < 1e-7, "{method}: {values:?}");
+            assert!(
+                abs_diff_eq!(*v, expected, epsilon = 1e-7),
+                "{method}: {values:?}"
+            );
         }
         assert_eq!(sol["policy"], serde_json::json!([1, 0, 0]), "{method}");
         assert!(sol["iterations"].as_u64().unwrap() >= 1);
@@ -110,7 +115,7 @@ fn tolerance_is_used_and_checked() {
     assert!(l < t, "{l} sweeps at tol 1e-2, {t} at the default");
     // the values are within the requested tolerance of the exact ones
     let values = floats(&loose["values"]);
-    assert!((values[2] - 100.0).abs() <= 1e-2, "{values:?}");
+    assert!(abs_diff_eq!(values[2], 100.0, epsilon = 1e-2), "{values:?}");
     for bad in ["0", "-1", "nan", "inf"] {
         let msg = failure(&rcal(&["mdp", "solve", THREE_STATE, "--tol", bad]));
         assert!(msg.contains("`tol`"), "{msg}");

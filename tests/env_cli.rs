@@ -2,6 +2,8 @@
 
 use std::process::Command;
 
+use approx::{assert_abs_diff_eq, assert_relative_eq};
+
 fn rcal(args: &[&str]) -> (bool, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_rcal"))
         .args(args)
@@ -28,11 +30,11 @@ fn info_highway_reports_the_published_expert_value() {
     assert_eq!(v["num_actions"], 5);
     assert_eq!(v["num_transitions"], 4995);
     let expert = v["expert_value"].as_f64().unwrap();
-    assert!((expert - 7.74).abs() < 0.005, "{expert}");
+    assert_abs_diff_eq!(expert, 7.74, epsilon = 0.005);
     let random = v["random_value"].as_f64().unwrap();
     let t = v["random_T"].as_f64().unwrap();
     assert!(random < expert);
-    assert!((t - (expert - random) / expert).abs() < 1e-12);
+    assert_abs_diff_eq!(t, (expert - random) / expert, epsilon = 1e-12);
 }
 
 #[test]
@@ -135,9 +137,9 @@ fn exported_highway_solves_to_the_same_expert() {
     let (policy, values) = solve(&file);
     assert_eq!(policy, expert.policy);
     let mean = values.iter().sum::<f64>() / values.len() as f64;
-    assert!((mean - 7.74).abs() < 0.005, "{mean}");
+    assert_abs_diff_eq!(mean, 7.74, epsilon = 0.005);
     for (a, b) in values.iter().zip(&expert.values) {
-        assert!((a - b).abs() < 1e-9);
+        assert_abs_diff_eq!(a, b, epsilon = 1e-9);
     }
 }
 
@@ -184,7 +186,7 @@ fn exported_garnet_is_the_same_bytes_for_the_same_seed_and_solves_alike() {
     let (policy, values) = solve(&a);
     assert_eq!(policy, expert.policy);
     for (x, y) in values.iter().zip(&expert.values) {
-        assert!((x - y).abs() < 1e-8 * y.abs().max(1.0));
+        assert_relative_eq!(x, y, epsilon = 1e-8, max_relative = 1e-8);
     }
 }
 

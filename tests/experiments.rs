@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
+use approx::{abs_diff_eq, assert_abs_diff_eq};
 use rand::{Rng, RngCore};
 use rcal::Result;
 use rcal::algorithms::{Apprentice, FittedModel, TabularScorer, Task};
@@ -290,35 +291,46 @@ fn criterion_and_summary_match_the_hand_derivation() {
             .map(|r| r.t.unwrap())
             .collect();
         assert_eq!(ts.len(), 40);
-        let bad = ts.iter().filter(|&&t| (t - 1.0 / 3.0).abs() < 1e-9).count();
-        let good = ts.iter().filter(|&&t| t.abs() < 1e-9).count();
+        let near = |x: f64| {
+            ts.iter()
+                .filter(|&&t| abs_diff_eq!(t, x, epsilon = 1e-9))
+                .count()
+        };
+        let (bad, good) = (near(1.0 / 3.0), near(0.0));
         assert_eq!(bad + good, 40, "every T is 0 or 1/3: {ts:?}");
         assert!(bad > 5 && good > 5, "uniform starts give both outcomes");
         // Mean p/3 and population std sqrt(p (1 - p)) / 3 with p the share of 1/3.
         let p = bad as f64 / 40.0;
         let row = summary.results.iter().find(|r| r.h_e == h).unwrap();
         assert_eq!((row.runs, row.failed), (40, 0));
-        assert!((row.mean_t.unwrap() - p / 3.0).abs() < 1e-9);
-        assert!((row.std_t.unwrap() - (p * (1.0 - p)).sqrt() / 3.0).abs() < 1e-9);
+        assert_abs_diff_eq!(row.mean_t.unwrap(), p / 3.0, epsilon = 1e-9);
+        assert_abs_diff_eq!(
+            row.std_t.unwrap(),
+            (p * (1.0 - p)).sqrt() / 3.0,
+            epsilon = 1e-9
+        );
     }
     assert_eq!((summary.expected_runs, summary.finished_runs), (80, 80));
     assert!(summary.table().contains("+-"));
+    for f in ["summary.json", "config.json", "table.txt"] {
+        assert!(dir.join(f).is_file(), "{f}");
+    }
+    // The plots are drawn with the `plot` feature only.
     for f in [
-        "summary.json",
-        "config.json",
-        "table.txt",
         "mean_t.svg",
         "mean_t.png",
         "std_vs_mean.svg",
         "std_vs_mean.png",
     ] {
-        assert!(dir.join(f).is_file(), "{f}");
+        assert_eq!(dir.join(f).is_file(), cfg!(feature = "plot"), "{f}");
     }
-    // The PNG is a real PNG, the SVG has the legend text.
-    let png = std::fs::read(dir.join("mean_t.png")).unwrap();
-    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
-    let svg = std::fs::read_to_string(dir.join("mean_t.svg")).unwrap();
-    assert!(svg.contains("table"));
+    if cfg!(feature = "plot") {
+        // The PNG is a real PNG, the SVG has the legend text.
+        let png = std::fs::read(dir.join("mean_t.png")).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+        let svg = std::fs::read_to_string(dir.join("mean_t.svg")).unwrap();
+        assert!(svg.contains("table"));
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -481,7 +493,9 @@ fn shards_merge_into_the_unsharded_summary() {
         std::fs::read(all.join("summary.json")).unwrap(),
         std::fs::read(merged.join("summary.json")).unwrap()
     );
-    assert!(merged.join("mean_t.png").is_file() && merged.join("sweep.svg").is_file());
+    for f in ["mean_t.png", "sweep.svg"] {
+        assert_eq!(merged.join(f).is_file(), cfg!(feature = "plot"), "{f}");
+    }
     // A folder of another configuration is refused, naming what differs.
     let other = temp_dir("other");
     let mut c2 = c.clone();

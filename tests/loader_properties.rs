@@ -6,9 +6,9 @@
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rcal::algorithms::{FittedModel, Task};
-use rcal::registry::build;
 use rcal::data::{Demonstrations, parse_demos, to_jsonl};
 use rcal::mdp::{SparseMdp, format, random::random_sparse};
+use rcal::registry::build;
 
 fn small_mdp() -> SparseMdp {
     random_sparse(6, 2, 2, 0.9, 3).unwrap()

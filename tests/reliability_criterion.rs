@@ -3,6 +3,7 @@
 //! however large the values.
 
 mod common;
+use approx::abs_diff_eq;
 use common::{mdp_text, rcal_in, scratch};
 use serde_json::Value;
 
@@ -68,7 +69,7 @@ fn the_criterion_has_the_right_sign_on_negative_values() {
         .map(|x| x.as_f64().unwrap())
         .collect();
     assert!(
-        (v[0] + 2.0).abs() < 1e-9 && (v[1] + 3.0).abs() < 1e-9,
+        abs_diff_eq!(v[0], -2.0, epsilon = 1e-9) && abs_diff_eq!(v[1], -3.0, epsilon = 1e-9),
         "{v:?}"
     );
     // Demonstrations that only ever show action 0: the tree learns "always stay".
@@ -92,9 +93,12 @@ fn the_criterion_has_the_right_sign_on_negative_values() {
     let r = rcal_in(&d, &["evaluate", "m.json", "--mdp", "neg.json"]);
     assert_eq!(r.code, Some(0), "{r:?}");
     let e: Value = serde_json::from_str(&r.out).unwrap();
-    assert!((e["t"].as_f64().unwrap() - 0.2).abs() < 1e-9, "{e}");
     assert!(
-        (e["expert_value"].as_f64().unwrap() + 2.5).abs() < 1e-9,
+        abs_diff_eq!(e["t"].as_f64().unwrap(), 0.2, epsilon = 1e-9),
+        "{e}"
+    );
+    assert!(
+        abs_diff_eq!(e["expert_value"].as_f64().unwrap(), -2.5, epsilon = 1e-9),
         "{e}"
     );
     // env info's random_T follows the same rule (the paper's MDPs: unchanged, positive).

@@ -237,6 +237,8 @@ pub fn ald_states(
 
 #[cfg(test)]
 mod tests {
+    use approx::{abs_diff_eq, assert_abs_diff_eq};
+
     use super::*;
     use crate::rng::seeded;
     use faer::Mat;
@@ -318,7 +320,10 @@ mod tests {
             // before it (checked at the end: a superset can only lower it)
             assert!(r <= r_scan + 1e-9, "{r} > {r_scan}");
             if kept {
-                assert!(r.abs() < 1e-9, "a kept centre has residual {r}");
+                assert!(
+                    abs_diff_eq!(r, 0.0, epsilon = 1e-9),
+                    "a kept centre has residual {r}"
+                );
             } else {
                 assert!(r <= nu + 1e-12, "residual {r} > nu");
                 assert!(r_scan <= nu);
@@ -345,7 +350,7 @@ mod tests {
             let r = ald.residual(*a, x).unwrap();
             let snapshot = ald.clone().finish();
             let r_dense = dense_residual(&snapshot, *a, x);
-            assert!((r - r_dense).abs() < 1e-9, "{r} vs {r_dense}");
+            assert_abs_diff_eq!(r, r_dense, epsilon = 1e-9);
         }
     }
 

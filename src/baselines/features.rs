@@ -485,6 +485,8 @@ impl StateFeatures for GaussianStates {
 
 #[cfg(test)]
 mod tests {
+    use approx::assert_abs_diff_eq;
+
     use super::*;
 
     fn phi_of(f: &dyn Features, s: usize, x: &[f64], a: usize) -> Vec<(usize, f64)> {
@@ -576,7 +578,7 @@ mod tests {
         assert_eq!(e.len(), 2);
         assert_eq!(e[0], (0, 1.0));
         assert_eq!(e[1].0, 1);
-        assert!((e[1].1 - (-25.0f64).exp()).abs() < 1e-24);
+        assert_abs_diff_eq!(e[1].1, (-25.0f64).exp(), epsilon = 1e-24);
         // action 1 sees only the centre of action 1: exp(-(1 + 1)) from (0, 1)
         let e = phi_of(&f, 0, &[0.0, 1.0], 1);
         assert_eq!(e, vec![(3, (-2.0f64).exp())]);

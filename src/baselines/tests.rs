@@ -1,6 +1,7 @@
 //! Tests of the baselines against independent values: closed forms, exact solvers, finite
 //! differences.
 
+use approx::{abs_diff_eq, assert_abs_diff_eq, assert_relative_eq};
 use ndarray::Array2;
 use rand::Rng;
 
@@ -101,9 +102,7 @@ fn lstdq_matches_the_closed_form_of_a_two_state_chain() {
         .solve(&one_hot(&mdp), mdp.features().view(), 2, g, &samples)
         .unwrap();
     let expected = [0.0, g / (1.0 - g), 1.0 / (1.0 - g), 1.0];
-    for (w, e) in sol.weights.iter().zip(expected) {
-        assert!((w - e).abs() < 1e-6, "{:?}", sol.weights);
-    }
+    assert_abs_diff_eq!(sol.weights.as_slice(), expected.as_slice(), epsilon = 1e-6);
     // LSPI then improves to the optimal policy (switch in 0, stay in 1):
     // Q*(1, 0) = 1 / (1 - g) = 10, Q*(0, 1) = g * 10 = 9, Q*(0, 0) = g * 9, Q*(1, 1) = 1 + g * 9.
     let sol = exact_lspi(50, LinearSolver::Auto)
@@ -111,9 +110,7 @@ fn lstdq_matches_the_closed_form_of_a_two_state_chain() {
         .unwrap();
     assert!(sol.converged);
     let expected = [8.1, 9.0, 10.0, 9.1];
-    for (w, e) in sol.weights.iter().zip(expected) {
-        assert!((w - e).abs() < 1e-6, "{:?}", sol.weights);
-    }
+    assert_abs_diff_eq!(sol.weights.as_slice(), expected.as_slice(), epsilon = 1e-6);
 }
 
 #[test]
@@ -188,10 +185,10 @@ fn ridge_shrinks_and_a_failed_solve_is_an_error() {
         .unwrap();
     assert_eq!(sol.weights[1], 0.0);
     assert_eq!(sol.weights[3], 0.0);
-    assert!(
-        (sol.weights[2] - 4.0 / (4.0 * (1.0 - g) + 0.1)).abs() < 1e-12,
-        "{:?}",
-        sol.weights
+    assert_abs_diff_eq!(
+        sol.weights[2],
+        4.0 / (4.0 * (1.0 - g) + 0.1),
+        epsilon = 1e-12
     );
     // bad inputs are errors
     let bad = vec![Sample {
@@ -307,7 +304,7 @@ fn scirl_feature_expectations_by_monte_carlo() {
     assert_eq!(p.objective(&[0.0; 3]), 1.0);
     // J(theta) = 1/5 sum_i max(0, 1 - (1 - g) theta . mu_i): with theta = (4, 0, 0) row
     // (0, 0) pays max(0, 1 - 0.5 * 4) = 0, the others 1 each: J = 4/5
-    assert!((p.objective(&[4.0, 0.0, 0.0]) - 0.8).abs() < 1e-12);
+    assert_abs_diff_eq!(p.objective(&[4.0, 0.0, 0.0]), 0.8, epsilon = 1e-12);
 }
 
 #[test]
@@ -333,11 +330,16 @@ fn scirl_subgradient_matches_finite_differences() {
         let mut down = theta.clone();
         down[i] -= h;
         let fd = (p.objective(&up) - p.objective(&down)) / (2.0 * h);
-        assert!((fd - g[i]).abs() < 1e-6, "{i}: {fd} vs {}", g[i]);
+        assert!(
+            abs_diff_eq!(fd, g[i], epsilon = 1e-6),
+            "{i}: {fd} vs {}",
+            g[i]
+        );
     }
     // the returned iterate is never worse than theta = 0
     let (theta, j) = p.minimise(40, 3.0);
-    assert!(j <= 1.0 && (p.objective(&theta) - j).abs() < 1e-12);
+    assert!(j <= 1.0, "{j}");
+    assert_abs_diff_eq!(p.objective(&theta), j, epsilon = 1e-12);
 }
 
 #[test]
@@ -374,12 +376,16 @@ fn relative_entropy_gradient_matches_finite_differences_of_the_dual() {
         let mut down = theta.clone();
         down[i] -= h;
         let fd = (p.dual(&up) - p.dual(&down)) / (2.0 * h);
-        assert!((fd - g[i]).abs() < 1e-6, "{i}: {fd} vs {}", g[i]);
+        assert!(
+            abs_diff_eq!(fd, g[i], epsilon = 1e-6),
+            "{i}: {fd} vs {}",
+            g[i]
+        );
     }
     // ascent improves the dual over theta = 0 (L(0) = -ln K)
     let theta = p.maximise(50, 1.0, 0.01);
     assert!(p.dual(&theta) > p.dual(&vec![0.0; d]));
-    assert!((p.dual(&vec![0.0; d]) + (13f64).ln()).abs() < 1e-12);
+    assert_abs_diff_eq!(p.dual(&vec![0.0; d]), -(13f64).ln(), epsilon = 1e-12);
 }
 
 #[test]
@@ -394,7 +400,7 @@ fn relative_entropy_log_sum_exp_survives_large_scores() {
     // softmax weights e / (1 + e) and 1 / (1 + e): g = 1 - (1000 e + 999) / (1 + e)
     let e = std::f64::consts::E;
     assert!(
-        (g[0] - (1.0 - (1000.0 * e + 999.0) / (1.0 + e))).abs() < 1e-9,
+        abs_diff_eq!(g[0], 1.0 - (1000.0 * e + 999.0) / (1.0 + e), epsilon = 1e-9),
         "{g:?}"
     );
     assert!(p.dual(&[1.0]).is_finite());
@@ -517,10 +523,7 @@ fn lspi_with_true_reward_on_exact_coverage_is_near_expert() {
     let eval = crate::evaluation::Evaluator::new(&mdp).unwrap();
     let v_star = eval.expert_value();
     let v = eval.mean_value(policy.actions()).unwrap();
-    assert!(
-        (v_star - v).abs() < 1e-3 * v_star.abs().max(1.0),
-        "{v} vs {v_star}"
-    );
+    assert_relative_eq!(v, v_star, epsilon = 1e-3, max_relative = 1e-3);
 }
 
 mod highway {
@@ -741,6 +744,6 @@ fn relative_entropy_without_extra_trajectories_learns_a_zero_reward() {
     };
     let p = RelativeEntropyProblem::new(&phi, &task, &demos, 0.05).unwrap();
     let g = p.gradient(&vec![0.0; p.dim()]);
-    assert!(g.iter().all(|v| v.abs() < 1e-15), "{g:?}");
+    assert_abs_diff_eq!(g.as_slice(), vec![0.0; g.len()].as_slice(), epsilon = 1e-15);
     assert!(p.maximise(50, 1.0, 0.01).iter().all(|&t| t == 0.0));
 }

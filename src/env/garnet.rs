@@ -615,6 +615,8 @@ impl Mdp for Garnet {
 
 #[cfg(test)]
 mod tests {
+    use approx::assert_abs_diff_eq;
+
     use super::*;
     use crate::solve::{ValueIterationOptions, value_iteration};
 
@@ -730,7 +732,7 @@ mod tests {
                     sorted.dedup();
                     assert_eq!(sorted.len(), next.len(), "seed {seed}: duplicates");
                     assert!(prob.iter().all(|&p| p > 0.0 && p < 1.0));
-                    assert!((prob.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+                    assert_abs_diff_eq!(prob.iter().sum::<f64>(), 1.0, epsilon = 1e-12);
                     let c = g.coordinates(g.centre(s, a).unwrap()).unwrap();
                     for &n in next {
                         let z = g.coordinates(n as usize).unwrap();
@@ -1003,9 +1005,7 @@ mod tests {
         let g = Garnet::new(&params, 12).unwrap();
         let pi = g.expert().unwrap();
         let vi = value_iteration(g.sparse(), &ValueIterationOptions::default()).unwrap();
-        for (a, b) in pi.values.iter().zip(&vi.values) {
-            assert!((a - b).abs() < 1e-6, "{a} vs {b}");
-        }
+        assert_abs_diff_eq!(pi.values.as_slice(), vi.values.as_slice(), epsilon = 1e-6);
         // values are sums of discounted rewards in {0, 1}: within [0, 1 / (1 - gamma)]
         assert!(pi.values.iter().all(|&v| (0.0..=100.0 + 1e-9).contains(&v)));
         // rewarded states get at least their own reward

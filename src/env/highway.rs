@@ -385,6 +385,8 @@ impl Mdp for Highway {
 
 #[cfg(test)]
 mod tests {
+    use approx::assert_abs_diff_eq;
+
     use super::*;
     use crate::evaluation::mean;
 
@@ -397,7 +399,7 @@ mod tests {
         // CSI paper (Klein et al., ECML 2013): 7.74, printed to two decimals.
         let expert = Highway::new(0.9).unwrap().expert().unwrap();
         let m = mean(&expert.values);
-        assert!((m - 7.74).abs() < 0.005, "mean expert value {m}");
+        assert_abs_diff_eq!(m, 7.74, epsilon = 0.005);
     }
 
     #[test]
@@ -566,7 +568,7 @@ mod tests {
                     3 => threes += 1,
                     n => panic!("state {s}, action {a}: {n} successors"),
                 }
-                assert!((prob.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+                assert_abs_diff_eq!(prob.iter().sum::<f64>(), 1.0, epsilon = 1e-12);
             }
         }
         // The car is passed when yr is at or above the ladder's last rung: yr = 8 when slow,
@@ -598,9 +600,7 @@ mod tests {
                 })
                 .collect();
         }
-        for (a, b) in exact.iter().zip(&v) {
-            assert!((a - b).abs() < 1e-8, "{a} vs {b}");
-        }
+        assert_abs_diff_eq!(exact.as_slice(), v.as_slice(), epsilon = 1e-8);
         // the random driver is worse than the expert everywhere
         let expert = Highway::new(0.9).unwrap().expert().unwrap();
         assert!(expert.values.iter().zip(&exact).all(|(e, r)| e >= r));

@@ -424,7 +424,7 @@ pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     Ok(())
 }
 
-/// Write `summary.json`, `table.txt` and the plots of `records` into `dir`.
+/// Write `summary.json`, `table.txt` and (feature `plot`) the plots of `records` into `dir`.
 pub(crate) fn write_outputs(
     dir: &Path,
     manifest: &Manifest,
@@ -438,7 +438,7 @@ pub(crate) fn write_outputs(
 }
 
 /// Merge the runs of the output folders `dirs` (the shards of one configuration) and write
-/// `config.json`, `summary.json`, `table.txt` and the plots into `out`.
+/// `config.json`, `summary.json`, `table.txt` and (feature `plot`) the plots into `out`.
 ///
 /// Every folder must hold the same configuration (else an error naming the folder and the fields
 /// that differ). `out` may be one of `dirs`.

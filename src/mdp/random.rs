@@ -79,6 +79,8 @@ pub fn random_sparse(
 
 #[cfg(test)]
 mod tests {
+    use approx::assert_abs_diff_eq;
+
     use super::*;
 
     #[test]
@@ -89,7 +91,7 @@ mod tests {
             let (next, prob) = m.pair_row(p);
             assert!(next.windows(2).all(|w| w[0] < w[1]), "sorted, distinct");
             assert!(prob.iter().all(|&x| x >= 0.0));
-            assert!((prob.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+            assert_abs_diff_eq!(prob.iter().sum::<f64>(), 1.0, epsilon = 1e-12);
         }
         assert!(m.rewards().iter().all(|&r| (0.0..1.0).contains(&r)));
         assert_eq!(m, random_sparse(50, 3, 7, 0.9, 11).unwrap());

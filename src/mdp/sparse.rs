@@ -473,6 +473,8 @@ impl Mdp for SparseMdp {
 
 #[cfg(test)]
 mod tests {
+    use approx::assert_abs_diff_eq;
+
     use super::*;
 
     /// A two-state loop: 0 -> 1 -> 0 under either action, reward 1 in state 0.
@@ -629,6 +631,6 @@ mod tests {
             .count();
         let frac = twos as f64 / n as f64;
         // binomial std = sqrt(0.75 * 0.25 / 20000) ~ 0.003
-        assert!((frac - 0.75).abs() < 0.015, "{frac}");
+        assert_abs_diff_eq!(frac, 0.75, epsilon = 0.015);
     }
 }

@@ -212,6 +212,8 @@ fn scale(x: &mut [f64], alpha: f64) {
 
 #[cfg(test)]
 mod tests {
+    use approx::assert_abs_diff_eq;
+
     use super::*;
 
     #[test]
@@ -234,8 +236,6 @@ mod tests {
             &mut Workspace::default(),
         );
         assert!(rep.converged, "{rep:?}");
-        for (xi, ei) in x.iter().zip([1.0, -1.0, 2.0]) {
-            assert!((xi - ei).abs() < 1e-10);
-        }
+        assert_abs_diff_eq!(x.as_slice(), [1.0, -1.0, 2.0].as_slice(), epsilon = 1e-10);
     }
 }

@@ -1,5 +1,7 @@
 //! Tests of the exact solvers against closed forms, a dense direct solve and each other.
 
+use approx::{abs_diff_eq, assert_abs_diff_eq, relative_eq};
+
 use super::*;
 use crate::mdp::{Duplicates, SparseMdpBuilder};
 
@@ -19,11 +21,11 @@ fn policy_iteration_matches_the_closed_form() {
     let g = 0.99;
     let sol = policy_iteration(&two_state(g), &PolicyIterationOptions::default()).unwrap();
     assert_eq!(sol.policy, vec![1, 0]);
-    assert!((sol.values[1] - 100.0).abs() < 1e-8, "{:?}", sol.values);
-    assert!((sol.values[0] - 99.0).abs() < 1e-8, "{:?}", sol.values);
+    assert_abs_diff_eq!(sol.values[1], 100.0, epsilon = 1e-8);
+    assert_abs_diff_eq!(sol.values[0], 99.0, epsilon = 1e-8);
     let vi = value_iteration(&two_state(g), &ValueIterationOptions::default()).unwrap();
     assert_eq!(vi.policy, sol.policy);
-    assert!((vi.values[1] - 100.0).abs() < 1e-8);
+    assert_abs_diff_eq!(vi.values[1], 100.0, epsilon = 1e-8);
 }
 
 #[test]
@@ -36,13 +38,13 @@ fn stochastic_evaluation_matches_the_closed_form() {
     let m = two_state(g);
     let v = evaluate_stochastic_policy(&m, &uniform_weights(&m), &Default::default()).unwrap();
     let mean = 1.0 / (4.0 * (1.0 - g));
-    assert!((v[0] - g * mean).abs() < 1e-9, "{v:?}");
-    assert!((v[1] - (0.5 + g * mean)).abs() < 1e-9, "{v:?}");
+    assert_abs_diff_eq!(v[0], g * mean, epsilon = 1e-9);
+    assert_abs_diff_eq!(v[1], 0.5 + g * mean, epsilon = 1e-9);
     // a deterministic policy as weights gives evaluate_policy's values
     let w = vec![0.0, 1.0, 1.0, 0.0];
     let vs = evaluate_stochastic_policy(&m, &w, &Default::default()).unwrap();
     let vd = evaluate_policy(&m, &[1, 0], &Default::default()).unwrap();
-    assert!(vs.iter().zip(&vd).all(|(a, b)| (a - b).abs() < 1e-9));
+    assert_abs_diff_eq!(vs.as_slice(), vd.as_slice(), epsilon = 1e-9);
     // bad weights are named
     let e = evaluate_stochastic_policy(&m, &[0.5, 0.5, 0.7, 0.3 + 0.1], &Default::default());
     assert!(e.unwrap_err().to_string().contains("state 1"));
@@ -64,7 +66,7 @@ fn ties_break_low() {
     }
     let sol = policy_iteration(&b.finish(None).unwrap(), &Default::default()).unwrap();
     assert_eq!(sol.policy, vec![0, 0, 0]);
-    assert!(sol.values.iter().all(|v| (v - 10.0).abs() < 1e-8));
+    assert_abs_diff_eq!(sol.values.as_slice(), [10.0; 3].as_slice(), epsilon = 1e-8);
 }
 
 /// An MDP from `(reward, successors)` per pair, in pair order.
@@ -108,7 +110,10 @@ fn chain_closed_form() {
         assert_eq!(sol.policy, expected_policy);
         for (s, v) in sol.values.iter().enumerate() {
             let exact = g.powi((n - 1 - s) as i32) / (1.0 - g);
-            assert!((v - exact).abs() < 1e-8, "state {s}: {v} vs {exact}");
+            assert!(
+                abs_diff_eq!(*v, exact, epsilon = 1e-8),
+                "state {s}: {v} vs {exact}"
+            );
         }
     }
 }
@@ -124,11 +129,11 @@ fn two_state_loop_closed_form() {
         let v0 = (r0 + g * r1) / (1.0 - g * g);
         let v1 = (r1 + g * r0) / (1.0 - g * g);
         assert!(
-            (v[0] - v0).abs() < 1e-9 && (v[1] - v1).abs() < 1e-9,
+            abs_diff_eq!(v[0], v0, epsilon = 1e-9) && abs_diff_eq!(v[1], v1, epsilon = 1e-9),
             "{v:?}"
         );
         if r0 == r1 {
-            assert!((v0 - r0 / (1.0 - g)).abs() < 1e-12);
+            assert_abs_diff_eq!(v0, r0 / (1.0 - g), epsilon = 1e-12);
         }
     }
 }
@@ -154,8 +159,7 @@ fn stochastic_case_by_hand() {
         );
         for sol in both_solvers(&mdp) {
             assert_eq!(sol.policy, vec![policy, 0]);
-            assert!((sol.values[0] - v0).abs() < 1e-8, "{:?}", sol.values);
-            assert!(sol.values[1].abs() < 1e-8);
+            assert_abs_diff_eq!(sol.values.as_slice(), [v0, 0.0].as_slice(), epsilon = 1e-8);
         }
     }
 }
@@ -206,7 +210,7 @@ fn cycle_closed_form() {
             / (1.0 - g.powi(n as i32));
         // tolerance 1e-10 relative to max |r| / (1 - g) = 4900
         assert!(
-            (vs - exact).abs() < 1e-10 * 4900.0,
+            abs_diff_eq!(vs, exact, epsilon = 1e-10 * 4900.0),
             "state {s}: {vs} vs {exact}"
         );
     }
@@ -479,7 +483,7 @@ fn rewards_too_large_for_f64_are_errors() {
     let v = evaluate_policy(&mdp, &[0, 0], &Default::default()).unwrap();
     // V(0) = r / (1 - g^2), V(1) = g r / (1 - g^2)
     assert!(
-        (v[0] / (1e290 / (1.0 - 0.99f64 * 0.99)) - 1.0).abs() < 1e-9,
+        relative_eq!(v[0], 1e290 / (1.0 - 0.99f64 * 0.99), max_relative = 1e-9),
         "{v:?}"
     );
 }
@@ -499,7 +503,8 @@ fn value_iteration_sweep_bound_is_the_contraction_bound() {
         max_iterations: 12,
     };
     let s = value_iteration(&mdp, &vi).unwrap();
-    assert!(s.iterations <= 12 && (s.values[0] - 2.0).abs() <= 1e-3);
+    assert!(s.iterations <= 12, "{} iterations", s.iterations);
+    assert_abs_diff_eq!(s.values[0], 2.0, epsilon = 1e-3);
 }
 
 #[test]
@@ -515,7 +520,7 @@ fn a_common_offset_never_ties_a_suboptimal_action() {
         assert_eq!(pi.policy, vec![1], "gamma {gamma}");
         assert_eq!(greedy(&mdp, &pi.values), vec![1], "gamma {gamma}");
         // The spread of the values is 1 / (1 - gamma), far below their size.
-        assert!((tie_scale(&mdp) - 1.0 / (1.0 - gamma)).abs() < 1e-6);
+        assert_abs_diff_eq!(tie_scale(&mdp), 1.0 / (1.0 - gamma), epsilon = 1e-6);
     }
     // Where the rewards include 0 (the paper's MDPs), the rule is the Highway spec's exactly.
     let row = [100.0, 100.0 - 5e-8, 90.0];

@@ -54,10 +54,10 @@ use serde::{Deserialize, Serialize};
 
 use super::BaselineError;
 use super::features::{Features, sparse_dot};
+use crate::base::argmax_lowest;
 use crate::data::{DataError, check_transition};
 use crate::error::Result;
 use crate::params::{self, ParamError, ParamGuard};
-use crate::base::argmax_lowest;
 use lstdq::System;
 use woodbury::Dense;
 

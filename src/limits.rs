@@ -235,6 +235,28 @@ pub fn json_shape(text: &str, expected: &str) -> Option<String> {
     (found != expected).then(|| format!("expected {expected}, found {found}"))
 }
 
+impl From<ReadError> for crate::base::IoError {
+    /// The same one-line message, in the comparable form the area errors hold.
+    fn from(e: ReadError) -> Self {
+        let (path, kind) = match &e {
+            ReadError::Io { path, source } => (path.clone(), source.kind()),
+            ReadError::TooLarge { path, .. }
+            | ReadError::NotText { path, .. }
+            | ReadError::NotUtf8 { path, .. } => (path.clone(), std::io::ErrorKind::InvalidData),
+        };
+        let text = e.to_string();
+        let message = text
+            .strip_prefix(&format!("{path}: "))
+            .unwrap_or(&text)
+            .to_string();
+        crate::base::IoError {
+            path,
+            kind,
+            message,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -320,27 +342,5 @@ mod tests {
                 .contains("NUL byte at offset 2")
         );
         std::fs::remove_dir_all(&dir).unwrap();
-    }
-}
-
-impl From<ReadError> for crate::base::IoError {
-    /// The same one-line message, in the comparable form the area errors hold.
-    fn from(e: ReadError) -> Self {
-        let (path, kind) = match &e {
-            ReadError::Io { path, source } => (path.clone(), source.kind()),
-            ReadError::TooLarge { path, .. }
-            | ReadError::NotText { path, .. }
-            | ReadError::NotUtf8 { path, .. } => (path.clone(), std::io::ErrorKind::InvalidData),
-        };
-        let text = e.to_string();
-        let message = text
-            .strip_prefix(&format!("{path}: "))
-            .unwrap_or(&text)
-            .to_string();
-        crate::base::IoError {
-            path,
-            kind,
-            message,
-        }
     }
 }

@@ -247,6 +247,28 @@ pub fn write_with(
     f.commit()
 }
 
+impl From<OutputError> for crate::base::IoError {
+    /// The same one-line message, in the comparable form the area errors hold.
+    fn from(e: OutputError) -> Self {
+        let (path, kind) = match &e {
+            OutputError::Io { path, source } => (path.clone(), source.kind()),
+            OutputError::NotRegular { path, .. } | OutputError::IsInput { path, .. } => {
+                (path.clone(), io::ErrorKind::InvalidInput)
+            }
+        };
+        let text = e.to_string();
+        let message = text
+            .strip_prefix(&format!("{path}: "))
+            .unwrap_or(&text)
+            .to_string();
+        crate::base::IoError {
+            path,
+            kind,
+            message,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -314,27 +336,5 @@ mod tests {
         assert!(e.to_string().contains("it is the input"), "{e}");
         check_not_input(&d.join("new.json"), &[&real]).unwrap();
         std::fs::remove_dir_all(&d).unwrap();
-    }
-}
-
-impl From<OutputError> for crate::base::IoError {
-    /// The same one-line message, in the comparable form the area errors hold.
-    fn from(e: OutputError) -> Self {
-        let (path, kind) = match &e {
-            OutputError::Io { path, source } => (path.clone(), source.kind()),
-            OutputError::NotRegular { path, .. } | OutputError::IsInput { path, .. } => {
-                (path.clone(), io::ErrorKind::InvalidInput)
-            }
-        };
-        let text = e.to_string();
-        let message = text
-            .strip_prefix(&format!("{path}: "))
-            .unwrap_or(&text)
-            .to_string();
-        crate::base::IoError {
-            path,
-            kind,
-            message,
-        }
     }
 }

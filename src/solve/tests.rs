@@ -210,7 +210,7 @@ fn cycle_closed_form() {
             / (1.0 - g.powi(n as i32));
         // tolerance 1e-10 relative to max |r| / (1 - g) = 4900
         assert!(
-            abs_diff_eq!(vs, exact, epsilon = 1e-10 * 4900.0),
+            abs_diff_eq!(*vs, exact, epsilon = 1e-10 * 4900.0),
             "state {s}: {vs} vs {exact}"
         );
     }

@@ -62,6 +62,7 @@ def Garnet(
     branching: Optional[int] = ...,
     sigma: float = ...,
     rewarded_states: Optional[int] = ...,
+    centre_sigma: Optional[float] = ...,
 ) -> TabularMDP: ...
 def sample_arrays(
     mdp: TabularMDP,

@@ -537,11 +537,12 @@ fn highway(gamma: f64) -> PyResult<PyMdp> {
 
 /// A structured Garnet drawn from `seed`; every draw not fixed by a keyword is drawn from the
 /// seed, as in the paper: `dims` (2..=5), `sizes` (a list, each 2..=10), `actions` (2..=10),
-/// `branching` (2..=10), `sigma` (default 1.0), `rewarded_states`, `gamma` (default 0.99).
+/// `branching` (2..=10), `sigma` (default 1.0), `rewarded_states`, `gamma` (default 0.99),
+/// `centre_sigma` (default `None`: the paper's uniform centres; a spread for local dynamics).
 /// Features are the grid coordinates. The same seed and keywords give the MDP of
 /// `rcal env export garnet --seed SEED ...`.
 #[pyfunction(name = "Garnet")]
-#[pyo3(signature = (seed, *, gamma = 0.99, dims = None, sizes = None, actions = None, branching = None, sigma = 1.0, rewarded_states = None))]
+#[pyo3(signature = (seed, *, gamma = 0.99, dims = None, sizes = None, actions = None, branching = None, sigma = 1.0, rewarded_states = None, centre_sigma = None))]
 #[allow(clippy::too_many_arguments)]
 fn garnet(
     py: Python<'_>,
@@ -553,6 +554,7 @@ fn garnet(
     branching: Option<usize>,
     sigma: f64,
     rewarded_states: Option<usize>,
+    centre_sigma: Option<f64>,
 ) -> PyResult<PyMdp> {
     let params = GarnetParams {
         dims,
@@ -562,6 +564,7 @@ fn garnet(
         sigma,
         rewarded_states,
         gamma,
+        centre_sigma,
     };
     py.detach(move || Garnet::new(&params, seed))
         .map(|g| PyMdp::wrap(g.into_sparse()))

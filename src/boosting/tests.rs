@@ -349,8 +349,8 @@ fn the_cache_equals_the_ensemble_bit_for_bit_and_the_model_round_trips() {
 fn tree_ensembles_score_in_batches_exactly_as_state_by_state() {
     // The booster's cache and `scores_all` walk all rows through each tree at once; both must
     // equal the one-state-at-a-time sums of `scores_into` bit for bit.
-    use crate::model::Scorer;
     use crate::learners::ClassificationTree;
+    use crate::model::Scorer;
     let (ns, na) = (40, 4);
     let mdp = random_mdp(ns, na, 0.9, 11);
     let task = Task::new(&mdp);

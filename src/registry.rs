@@ -413,6 +413,13 @@ pub fn build(name: &str, overrides: &Map<String, Value>) -> Result<Box<dyn Appre
 }
 
 #[cfg(test)]
+mod baseline_tests;
+#[cfg(test)]
+mod rcal_tests;
+#[cfg(test)]
+mod tree_tests;
+
+#[cfg(test)]
 mod tests {
     use super::*;
     use serde_json::json;

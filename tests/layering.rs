@@ -27,13 +27,10 @@ fn module_of(src: &Path, file: &Path) -> Option<String> {
     (name != "lib" && name != "main").then_some(name)
 }
 
-/// The code of `text` without comments, string literals and `#[cfg(test)]` modules (a test may
-/// use any module).
+/// The code of `text` without its line comments. Test code (`#[cfg(test)]` modules, `tests.rs`
+/// files) counts like any other: a test module that names a higher layer makes a cycle in the
+/// test build.
 fn code_of(text: &str) -> String {
-    let text = match text.find("#[cfg(test)]\nmod tests") {
-        Some(i) => &text[..i],
-        None => text,
-    };
     text.lines()
         .map(|l| l.split("//").next().unwrap_or(""))
         .collect::<Vec<_>>()
@@ -88,7 +85,7 @@ fn graph() -> BTreeMap<String, BTreeSet<String>> {
         let Some(module) = module_of(&src, file) else {
             continue;
         };
-        if module == "error" || file.file_name().is_some_and(|n| n == "tests.rs") {
+        if module == "error" {
             continue;
         }
         let code = code_of(&std::fs::read_to_string(file).unwrap());
@@ -142,6 +139,10 @@ fn the_checker_finds_cycles_and_group_imports() {
     let modules: BTreeSet<String> = ["a", "b", "c"].iter().map(|s| s.to_string()).collect();
     let refs = references("use crate::{a::X, b};\nfn f() { crate::c::g() }", &modules);
     assert_eq!(refs, modules);
+    // test modules count: a `#[cfg(test)]` import of a higher layer is an edge
+    let test_code =
+        code_of("fn f() {}\n#[cfg(test)]\nmod tests {\n    use crate::a::build; // crate::b\n}\n");
+    assert_eq!(references(&test_code, &modules), ["a".to_string()].into());
     let g = |edges: &[(&str, &str)]| {
         let mut m: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
         for (a, b) in edges {

@@ -259,4 +259,4 @@ impl Scorer for LinearScorer {
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

@@ -9,9 +9,8 @@ use super::*;
 use crate::data::{Demonstrations, Transition, sample_trajectories};
 use crate::mdp::Task;
 use crate::mdp::{Duplicates, SparseMdp, SparseMdpBuilder};
-use crate::model::{Apprentice, FittedModel};
+use crate::model::Apprentice;
 use crate::policy::UniformPolicy;
-use crate::registry::build;
 use crate::rng::seeded;
 use crate::solve::{self, EvaluationOptions, PolicyIterationOptions};
 
@@ -27,7 +26,12 @@ fn two_state(gamma: f64) -> SparseMdp {
 
 /// A random MDP whose probabilities are multiples of 1/4 (so data can hold exact frequencies),
 /// with 2-d grid coordinates as state features.
-fn quarter_mdp(num_states: usize, num_actions: usize, gamma: f64, seed: u64) -> SparseMdp {
+pub(crate) fn quarter_mdp(
+    num_states: usize,
+    num_actions: usize,
+    gamma: f64,
+    seed: u64,
+) -> SparseMdp {
     let mut rng = seeded(seed);
     let mut b = SparseMdpBuilder::new(num_states, num_actions, gamma, Duplicates::Merge).unwrap();
     for _ in 0..num_states * num_actions {
@@ -256,7 +260,7 @@ fn gaussian_lspi_agrees_dense_and_sparse() {
 const DENSE_MAX_SMALL_FOR_TEST: usize = lspi::DENSE_MAX_SMALL;
 
 /// A 3-state chain 0 -> 1 -> 2 -> 0 (action 0) or stay (action 1), one-hot states.
-fn chain3(gamma: f64) -> SparseMdp {
+pub(crate) fn chain3(gamma: f64) -> SparseMdp {
     let mut b = SparseMdpBuilder::new(3, 2, gamma, Duplicates::Reject).unwrap();
     for s in 0..3 {
         b.push(0.0, &[((s + 1) % 3, 1.0)]).unwrap();
@@ -265,7 +269,13 @@ fn chain3(gamma: f64) -> SparseMdp {
     b.finish(None).unwrap()
 }
 
-fn t(trajectory: usize, step: usize, state: usize, action: usize, next: usize) -> Transition {
+pub(crate) fn t(
+    trajectory: usize,
+    step: usize,
+    state: usize,
+    action: usize,
+    next: usize,
+) -> Transition {
     Transition {
         trajectory,
         step,
@@ -404,82 +414,6 @@ fn relative_entropy_log_sum_exp_survives_large_scores() {
         "{g:?}"
     );
     assert!(p.dual(&[1.0]).is_finite());
-}
-
-fn small_demos(mdp: &SparseMdp, seed: u64) -> Demonstrations {
-    let star = solve::policy_iteration(mdp, &PolicyIterationOptions::default()).unwrap();
-    let pi = crate::policy::DeterministicPolicy::new(star.policy, mdp.num_actions()).unwrap();
-    let mut rng = seeded(seed);
-    let expert = sample_trajectories(mdp, &pi, 3, 10, 0, &mut rng);
-    let extra = sample_trajectories(
-        mdp,
-        &UniformPolicy {
-            num_actions: mdp.num_actions(),
-        },
-        20,
-        5,
-        1000,
-        &mut rng,
-    );
-    Demonstrations::new(expert, extra).unwrap()
-}
-
-#[test]
-fn registered_baselines_fit_save_and_reload() {
-    let mdp = quarter_mdp(36, 3, 0.9, 21);
-    let task = Task::new(&mdp);
-    let demos = small_demos(&mdp, 3);
-    for name in ["scirl", "re", "lspi"] {
-        for features in ["onehot", "gaussian"] {
-            let mut o = serde_json::Map::new();
-            o.insert("features".into(), features.into());
-            let alg = build(name, &o).unwrap();
-            assert_eq!(alg.name(), name);
-            let model = alg.fit(&task, &demos, &mut seeded(0)).unwrap();
-            let q = model.scores(&task).unwrap();
-            let back = FittedModel::from_json(&model.to_json().unwrap()).unwrap();
-            assert_eq!(back.scores(&task).unwrap(), q);
-            assert_eq!(back.parameters["features"], features);
-            // the recorded parameters rebuild the same algorithm
-            let again = build(name, back.parameters.as_object().unwrap()).unwrap();
-            assert_eq!(again.parameters(), alg.parameters());
-            // the model refuses another MDP
-            let other = quarter_mdp(35, 3, 0.9, 1);
-            assert!(model.scores(&Task::new(&other)).is_err());
-        }
-    }
-}
-
-#[test]
-fn bad_parameters_are_named() {
-    let check = |name: &str, key: &str, value: serde_json::Value, needle: &str| {
-        let mut o = serde_json::Map::new();
-        o.insert(key.into(), value);
-        let e = build(name, &o).unwrap_err().to_string();
-        assert!(e.contains(needle), "{name} {key}: {e}");
-    };
-    check("scirl", "nu", 1.5.into(), "`nu`");
-    check("scirl", "lspi_iterations", 0.into(), "`lspi_iterations`");
-    check("scirl", "step", (-1.0).into(), "`step`");
-    check("re", "eps", (-0.1).into(), "`eps`");
-    check("re", "lspi_tolerance", 0.0.into(), "`lspi_tolerance`");
-    check("lspi", "ridge", (-1.0).into(), "`ridge`");
-    check("lspi", "iterations", 0.into(), "`iterations`");
-    check("lspi", "features", "tabular".into(), "`features`");
-    check("lspi", "lambda", 0.1.into(), "lambda");
-    check("scirl", "iterations", "many".into(), "iterations");
-}
-
-#[test]
-fn fit_rejects_out_of_range_data() {
-    let mdp = chain3(0.9);
-    let task = Task::new(&mdp);
-    let demos = Demonstrations::new(vec![t(0, 0, 0, 5, 1)], vec![]).unwrap();
-    for name in ["scirl", "re", "lspi"] {
-        let alg = build(name, &serde_json::Map::new()).unwrap();
-        let e = alg.fit(&task, &demos, &mut seeded(0)).unwrap_err();
-        assert!(e.to_string().contains("action 5"), "{name}: {e}");
-    }
 }
 
 #[test]

@@ -10,7 +10,7 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rcal::experiments::{
-    Experiment, ExperimentConfig, ExperimentKind, Observer, PlanInfo, Preset, RunOptions,
+    Experiment, ExperimentConfig, ExperimentKind, PlanInfo, Preset, RunObserver, RunOptions,
     RunRecord, Sweep,
 };
 use serde_json::json;
@@ -22,7 +22,7 @@ struct Every10Percent {
     done: AtomicUsize,
 }
 
-impl Observer for Every10Percent {
+impl RunObserver for Every10Percent {
     fn experiment_started(&self, info: &PlanInfo) {
         self.total.store(info.to_run, Ordering::SeqCst);
         for a in &info.applies {

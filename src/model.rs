@@ -80,6 +80,10 @@ pub trait Scorer: Send + Sync + Debug {
     }
 }
 
+/// The parameter values whose spelling changed to kebab-case, as `(key, old, new)`: a saved
+/// model's parameters are read in the new spelling ([`FittedModel::from_json`]).
+pub const OLD_SPELLINGS: &[(&str, &str, &str)] = &[("criterion", "squared_error", "squared-error")];
+
 /// A fitted model: a [`Scorer`] with what it was fitted on, saved as JSON.
 #[derive(Debug, Serialize, Deserialize)]
 pub struct FittedModel {
@@ -169,11 +173,23 @@ impl FittedModel {
     }
 
     /// A model from JSON.
+    ///
+    /// A model saved before the names became kebab-case reports its parameters in the new
+    /// spelling ([`OLD_SPELLINGS`]), so its parameters rebuild the same apprentice and it saves
+    /// in the new spelling; nothing else changes.
     pub fn from_json(text: &str) -> Result<Self> {
-        serde_json::from_str(text).map_err(|source| Error::Json {
+        let mut model: FittedModel = serde_json::from_str(text).map_err(|source| Error::Json {
             context: "reading the model".into(),
             source,
-        })
+        })?;
+        if let Some(params) = model.parameters.as_object_mut() {
+            for (key, old, new) in OLD_SPELLINGS {
+                if params.get(*key).and_then(|v| v.as_str()) == Some(old) {
+                    params.insert((*key).into(), (*new).into());
+                }
+            }
+        }
+        Ok(model)
     }
 
     /// Write the model to `path` as JSON, safely ([`crate::outfile`]).

@@ -272,3 +272,87 @@ fn a_users_mdp_file_works_end_to_end() {
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert!(v["t"].is_number(), "{out}");
 }
+
+#[test]
+fn garnet_options_are_spelt_as_in_experiment_and_the_old_flags_name_the_new() {
+    // main wrote these demos with `--garnet-dims 2 --garnet-sizes 3,3 --garnet-actions 2`
+    let d = scratch("garnet-spelling");
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/");
+    let demos = d.join("d.jsonl");
+    let garnet = [
+        "--env",
+        "garnet",
+        "--env-seed",
+        "3",
+        "--garnet",
+        "dims=2",
+        "--garnet",
+        "sizes=[3,3]",
+        "--garnet",
+        "actions=2",
+    ];
+    let mut args = vec!["demos"];
+    args.extend(garnet);
+    args.extend([
+        "--trajectories",
+        "2",
+        "--length",
+        "6",
+        "--seed",
+        "1",
+        "-o",
+        s(&demos),
+    ]);
+    ok(&args);
+    assert_eq!(
+        std::fs::read_to_string(&demos).unwrap(),
+        std::fs::read_to_string(format!("{data}demos-garnet3-small.jsonl")).unwrap()
+    );
+    // evaluate reads the same options (the model was saved by main on that Garnet)
+    let mut args = vec![
+        "evaluate",
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/data/model-main-regression-tree.json"
+        ),
+    ];
+    args.extend(garnet);
+    let out = ok(&args);
+    assert!(out.contains("\"t\":"), "{out}");
+    // the old spellings are refused, naming the new one
+    let e = fails(&[
+        "fit",
+        "--env",
+        "garnet",
+        "--garnet-sizes",
+        "3,3",
+        "--demos",
+        s(&demos),
+        "-o",
+        s(&d.join("m.json")),
+    ]);
+    assert!(
+        e.contains("--garnet-sizes is now spelt --garnet sizes=[3,3]"),
+        "{e}"
+    );
+    let e = fails(&[
+        "demos",
+        "--env",
+        "garnet",
+        "--garnet",
+        "centre-sigma=1",
+        "-o",
+        s(&d.join("x.jsonl")),
+    ]);
+    assert!(e.contains("unknown Garnet parameter `centre-sigma` (parameter keys are snake_case: `centre_sigma`)"), "{e}");
+    let e = fails(&[
+        "demos",
+        "--env",
+        "highway",
+        "--garnet",
+        "dims=2",
+        "-o",
+        s(&d.join("x.jsonl")),
+    ]);
+    assert!(e.contains("--garnet options need --env garnet"), "{e}");
+}

@@ -11,8 +11,8 @@ use rcal::Result;
 use rcal::algorithms::{Apprentice, FittedModel, TabularScorer, Task};
 use rcal::data::Demonstrations;
 use rcal::experiments::{
-    Experiment, ExperimentConfig, ExperimentKind, Observer, PlanInfo, Preset, RunKey, RunOptions,
-    RunRecord, Shard, Sweep, summarize,
+    Experiment, ExperimentConfig, ExperimentKind, PlanInfo, Preset, RunKey, RunObserver,
+    RunOptions, RunRecord, Shard, Sweep, summarize,
 };
 use rcal::mdp::{Duplicates, SparseMdp, SparseMdpBuilder};
 use serde::Deserialize;
@@ -253,7 +253,7 @@ struct Counting {
     finished: Mutex<usize>,
 }
 
-impl Observer for Counting {
+impl RunObserver for Counting {
     fn experiment_started(&self, info: &PlanInfo) {
         *self.info.lock().unwrap() = Some(info.clone());
     }

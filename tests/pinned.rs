@@ -11,7 +11,9 @@
 //! - the parameters reported in a saved model gained the keys of the new options
 //!   ([`NEW_KEYS`]), so the model bytes are compared with those keys removed from `parameters`,
 //!   after checking that each holds the value that reproduces the old behaviour. Everything else
-//!   (the scorer, the sizes, every other parameter) is byte-identical.
+//!   (the scorer, the sizes, every other parameter) is byte-identical;
+//! - the parameter values became kebab-case (`squared_error` is now `squared-error`), so the
+//!   model bytes are compared with the old spelling put back ([`rcal::model::OLD_SPELLINGS`]).
 
 use rcal::data::{Demonstrations, sample_trajectories};
 use rcal::env::{Garnet, GarnetParams, Highway};
@@ -67,6 +69,11 @@ fn without_new_keys(mut model: FittedModel, label: &str) -> String {
         assert_eq!(set_merge, Some(want), "{label}: merge_points");
     } else {
         assert_eq!(set_merge, Some(Value::Bool(false)), "{label}: merge_points");
+    }
+    for (key, old, new) in rcal::model::OLD_SPELLINGS {
+        if params.get(*key).and_then(Value::as_str) == Some(new) {
+            params.insert((*key).into(), (*old).into());
+        }
     }
     model.to_json().unwrap()
 }
@@ -227,4 +234,41 @@ fn a_model_saved_before_loads_and_saves_to_the_same_bytes() {
         .criterion(model.policy(&Task::new(&g)).unwrap().actions())
         .unwrap();
     assert_eq!(t, 0.5460351887578176);
+}
+
+#[test]
+fn a_model_saved_by_main_with_the_old_spelling_loads_and_saves_in_the_new() {
+    // Saved by main's `rcal fit` (before the names became kebab-case) with `--env garnet
+    // --env-seed 3 --garnet-dims 2 --garnet-sizes 3,3 --garnet-actions 2 --set
+    // learner=regression-tree --set rounds=2 --set max_depth=2` on the demos file beside it.
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/");
+    let text = std::fs::read_to_string(format!("{dir}model-main-regression-tree.json")).unwrap();
+    let (old, new) = (
+        "\"criterion\":\"squared_error\"",
+        "\"criterion\":\"squared-error\"",
+    );
+    assert_eq!(text.matches(old).count(), 1);
+    let model = FittedModel::from_json(&text).unwrap();
+    assert_eq!(model.parameters["criterion"], "squared-error");
+    let resaved = model.to_json().unwrap();
+    assert_eq!(resaved, text.replace(old, new));
+    // today's code fits the same model from those (new-spelling) parameters: the same bytes
+    let g = Garnet::new(
+        &GarnetParams {
+            dims: Some(2),
+            sizes: Some(vec![3, 3]),
+            actions: Some(2),
+            ..GarnetParams::default()
+        },
+        3,
+    )
+    .unwrap()
+    .into_sparse();
+    let expert = rcal::data::read_demos(format!("{dir}demos-garnet3-small.jsonl"), 9, 2).unwrap();
+    let demos = Demonstrations::new(expert, vec![]).unwrap();
+    let again = build("rcal", model.parameters.as_object().unwrap())
+        .unwrap()
+        .fit(&Task::new(&g), &demos, &mut rcal::rng::seeded(0))
+        .unwrap();
+    assert_eq!(again.to_json().unwrap(), resaved);
 }

@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use pyo3::prelude::*;
 
 use rcal::experiments::{
-    Experiment, ExperimentConfig, ExperimentKind, Observer, PlanInfo, Preset, RunOptions,
+    Experiment, ExperimentConfig, ExperimentKind, RunObserver, PlanInfo, Preset, RunOptions,
     RunRecord, Shard,
 };
 
@@ -35,7 +35,7 @@ struct Progress {
     error: Mutex<Option<PyErr>>,
 }
 
-impl Observer for Progress {
+impl RunObserver for Progress {
     fn experiment_started(&self, info: &PlanInfo) {
         self.total.store(info.to_run, Ordering::SeqCst);
     }

@@ -13,7 +13,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 use serde_json::{Map, Value};
 
-use rcal::boosting::{Observer, Round, Stats};
+use rcal::boosting::{RoundObserver, Round, Stats};
 use rcal::data::{Demonstrations, Transition};
 use rcal::mdp::Task;
 use rcal::model::{Apprentice, FittedModel};
@@ -230,7 +230,7 @@ impl Rounds {
     }
 }
 
-impl Observer for Rounds {
+impl RoundObserver for Rounds {
     fn start(&mut self, stats: &Stats) {
         self.report(None, stats);
     }

@@ -19,7 +19,8 @@ use std::fmt::Debug;
 use std::sync::Arc;
 
 use crate::boosting::{
-    BoostError, BoostParams, Booster, Ensemble, Margin, Observer, PowerDecay, Regularizer, StepSize,
+    BoostError, BoostParams, Booster, Ensemble, Margin, PowerDecay, Regularizer, RoundObserver,
+    StepSize,
 };
 use crate::data::Demonstrations;
 use crate::error::Result;
@@ -46,7 +47,7 @@ use crate::params::{ParamError, ParamGuard};
 /// | `min_samples_split` | `null`: 10 | trees: the fewest rows (by count) of a node that splits |
 /// | `min_samples_leaf` | `null`: 1 | trees, stumps: the fewest rows of a leaf |
 /// | `min_weight_fraction_leaf` | `null`: 0 | trees, stumps: the smallest fraction of the round's total row weight a leaf holds, in `[0, 0.5]` |
-/// | `criterion` | `null`: gini (squared error for the regression tree) | trees, stumps: `"gini"`, `"entropy"`, `"squared_error"` |
+/// | `criterion` | `null`: gini (squared error for the regression tree) | trees, stumps: `"gini"`, `"entropy"`, `"squared-error"` |
 /// | `action_encoding` | `null`: `"categorical"` | trees, stumps: `"categorical"`, `"onehot"`, `"ordinal"` |
 /// | `merge_points` | `null`: `false` | classifiers (tree, stump): `false` trains on the paper's `D_C`, one row per point mass; `true` merges coincident masses into one row |
 /// | `ridge` | `null`: `1e-3` | linear: the ridge penalty, `> 0` |
@@ -268,7 +269,7 @@ pub mod builtin {
         Ok((Arc::new(Typed(t)), r))
     }
 
-    /// [`Stump`]: a depth-1 tree (a regressor with `criterion = squared_error`).
+    /// [`Stump`]: a depth-1 tree (a regressor with `criterion = squared-error`).
     pub fn stump(p: &RcalParams) -> Result<Made, ParamError> {
         let only = RcalParams {
             min_samples_leaf: None,
@@ -347,7 +348,7 @@ pub trait BoostLearner: Send + Sync + Debug {
         task: &Task<'_>,
         demos: &Demonstrations,
         rng: &mut dyn RngCore,
-        observer: &mut dyn Observer,
+        observer: &mut dyn RoundObserver,
     ) -> Result<Ensemble, BoostError>;
 
     /// Whether the learner is a classifier ([`WeakLearner::is_classifier`]: the booster
@@ -366,7 +367,7 @@ impl<L: WeakLearner + Clone> BoostLearner for Typed<L> {
         task: &Task<'_>,
         demos: &Demonstrations,
         rng: &mut dyn RngCore,
-        observer: &mut dyn Observer,
+        observer: &mut dyn RoundObserver,
     ) -> Result<Ensemble, BoostError> {
         let booster = Booster {
             learner: self.0.clone(),
@@ -431,7 +432,7 @@ impl Rcal {
         task: &Task<'_>,
         demos: &Demonstrations,
         rng: &mut dyn RngCore,
-        observer: &mut dyn Observer,
+        observer: &mut dyn RoundObserver,
     ) -> Result<FittedModel> {
         self.params.check()?;
         let p = &self.params;

@@ -52,7 +52,7 @@
 //! with each new weak model only, never re-evaluated from the whole ensemble.
 //!
 //! ## Progress
-//! The library never prints; attach an [`Observer`] to [`Booster::fit_observed`] to see `J`,
+//! The library never prints; attach a [`RoundObserver`] to [`Booster::fit_observed`] to see `J`,
 //! `W`, `J_W` and the expert-action accuracy on `D_E` after every round.
 //!
 //! ## References
@@ -176,7 +176,7 @@ impl ParamGuard for BoostParams {
     }
 }
 
-/// What an [`Observer`] sees after each round.
+/// What a [`RoundObserver`] sees after each round.
 #[derive(Debug, Clone, Copy)]
 pub struct Round<'a> {
     /// The round `i`, from 0.
@@ -193,7 +193,7 @@ pub struct Round<'a> {
 }
 
 /// Watches a boosting run. Every hook has a default that does nothing.
-pub trait Observer {
+pub trait RoundObserver {
     /// Called once before the first round, with the objective at `q_0 = 0`.
     fn start(&mut self, stats: &Stats) {
         let _ = stats;
@@ -211,7 +211,39 @@ pub trait Observer {
 }
 
 /// The observer that watches nothing.
-impl Observer for () {}
+impl RoundObserver for () {}
+
+/// The old name of [`RoundObserver`] (the experiments' observer is
+/// [`RunObserver`](crate::experiments::RunObserver)): an `impl Observer` still works, as a
+/// [`RoundObserver`].
+#[deprecated(since = "0.1.0", note = "renamed `RoundObserver`")]
+pub trait Observer {
+    /// See [`RoundObserver::start`].
+    fn start(&mut self, stats: &Stats) {
+        let _ = stats;
+    }
+    /// See [`RoundObserver::round`].
+    fn round(&mut self, round: &Round<'_>) {
+        let _ = round;
+    }
+    /// See [`RoundObserver::stationary`].
+    fn stationary(&mut self, round: usize) {
+        let _ = round;
+    }
+}
+
+#[allow(deprecated)]
+impl<T: Observer + ?Sized> RoundObserver for T {
+    fn start(&mut self, stats: &Stats) {
+        Observer::start(self, stats)
+    }
+    fn round(&mut self, round: &Round<'_>) {
+        Observer::round(self, round)
+    }
+    fn stationary(&mut self, round: usize) {
+        Observer::stationary(self, round)
+    }
+}
 
 /// An observer that records the objective at `q_0` and after every round.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -224,7 +256,7 @@ pub struct History {
     pub stationary: Option<usize>,
 }
 
-impl Observer for History {
+impl RoundObserver for History {
     fn start(&mut self, stats: &Stats) {
         self.stats.push(*stats);
     }
@@ -376,7 +408,7 @@ where
         task: &Task<'_>,
         demos: &Demonstrations,
         rng: &mut dyn RngCore,
-        observer: &mut dyn Observer,
+        observer: &mut dyn RoundObserver,
     ) -> Result<Ensemble, BoostError> {
         self.params.check()?;
         let gamma = self.params.gamma.unwrap_or(task.gamma());

@@ -274,7 +274,7 @@ fn rows_carry_the_papers_weights_for_classifiers_and_regressors() {
 #[derive(Default)]
 struct LastScores(Vec<(usize, Vec<f64>)>, Vec<Stats>);
 
-impl Observer for LastScores {
+impl RoundObserver for LastScores {
     fn round(&mut self, r: &Round<'_>) {
         let pts = r.scores.points();
         self.0 = (0..pts.len())
@@ -593,7 +593,7 @@ impl WeakLearner for TreeRecorder {
 #[derive(Default)]
 struct AllScores(Vec<Vec<(usize, Vec<f64>)>>);
 
-impl Observer for AllScores {
+impl RoundObserver for AllScores {
     fn round(&mut self, r: &Round<'_>) {
         let pts = r.scores.points();
         self.0.push(

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use rcal::experiments::{
-    self, ExperimentConfig, ExperimentKind, Observer, PlanInfo, Preset, RunOptions, RunRecord,
+    self, ExperimentConfig, ExperimentKind, PlanInfo, Preset, RunObserver, RunOptions, RunRecord,
     Shard, Summary, Sweep,
 };
 use rcal::mdp::SparseMdp;
@@ -208,29 +208,7 @@ fn configure(
             args.experiment
         )));
     }
-    for g in &args.garnet {
-        let (k, v) = experiments::parse_assignment(g, "--garnet")?;
-        let mut params = serde_json::to_value(&config.garnet).expect("serialises");
-        let fields = params.as_object_mut().expect("an object");
-        // Every field, including those left out of the saved form while unset.
-        let all = serde_json::to_value(rcal::env::GarnetParams::default().centre_sigma(1.0))
-            .expect("serialises");
-        let all = all.as_object().expect("an object");
-        if !all.contains_key(k) || k == "gamma" {
-            let known: Vec<&str> = all
-                .keys()
-                .map(String::as_str)
-                .filter(|k| *k != "gamma")
-                .collect();
-            return Err(invalid(format!(
-                "--garnet `{g}`: unknown Garnet parameter `{k}` (known: {}; the discount is --gamma)",
-                known.join(", ")
-            )));
-        }
-        fields.insert(k.to_string(), experiments::parse_value(v, g)?);
-        config.garnet =
-            serde_json::from_value(params).map_err(|e| invalid(format!("--garnet `{g}`: {e}")))?;
-    }
+    config.garnet = super::select::garnet_assignments(&config.garnet, &args.garnet)?;
     if let Some(gamma) = args.gamma {
         config.gamma = gamma;
     }
@@ -438,7 +416,7 @@ struct Progress {
 
 const SHOWN_FAILURES: usize = 5;
 
-impl Observer for Progress {
+impl RunObserver for Progress {
     fn experiment_started(&self, info: &PlanInfo) {
         let _ = self.start.set(Instant::now());
         let shard = if info.shard.count > 1 {

@@ -146,7 +146,7 @@ pub fn run_fit(args: FitArgs, registry: &rcal::registry::Registry) -> rcal::Resu
 /// Prints each boosting round as a JSON line on stderr.
 struct Trace;
 
-impl rcal::boosting::Observer for Trace {
+impl rcal::boosting::RoundObserver for Trace {
     fn start(&mut self, s: &rcal::boosting::Stats) {
         eprintln!(
             "{}",

@@ -102,7 +102,8 @@ pub use environment::{Environment, MdpSource, StandardEnvironment, dataset};
 pub use paired::{Paired, PairedRow};
 pub use plan::{Applicability, Builder, Plan, RunKey, Series};
 pub use records::RunRecord;
-pub use runner::{Experiment, Observer, PlanInfo, RunOptions, run};
+#[allow(deprecated)]
+pub use runner::{Experiment, Observer, PlanInfo, RunObserver, RunOptions, run};
 pub use slurm::{cpus_from_slurm, shard_from_slurm};
 pub use summary::{Manifest, Summary, SummaryRow, summarize};
 

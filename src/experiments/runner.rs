@@ -28,7 +28,7 @@ use crate::rng;
 
 /// What an experiment reports while it runs. Every hook has a default that does nothing; hooks
 /// are called from the worker threads, concurrently.
-pub trait Observer: Sync {
+pub trait RunObserver: Sync {
     /// The plan is made and the output folder read: `info` says how many runs remain.
     fn experiment_started(&self, info: &PlanInfo) {
         let _ = info;
@@ -48,9 +48,48 @@ pub trait Observer: Sync {
 }
 
 /// The observer that ignores everything.
-impl Observer for () {}
+impl RunObserver for () {}
 
-/// What an experiment is about to do, for [`Observer::experiment_started`].
+/// The old name of [`RunObserver`] (the booster's observer is
+/// [`RoundObserver`](crate::boosting::RoundObserver)): an `impl Observer` still works, as a
+/// [`RunObserver`].
+#[deprecated(since = "0.1.0", note = "renamed `RunObserver`")]
+pub trait Observer: Sync {
+    /// See [`RunObserver::experiment_started`].
+    fn experiment_started(&self, info: &PlanInfo) {
+        let _ = info;
+    }
+    /// See [`RunObserver::run_started`].
+    fn run_started(&self, key: &RunKey) {
+        let _ = key;
+    }
+    /// See [`RunObserver::run_finished`].
+    fn run_finished(&self, record: &RunRecord) {
+        let _ = record;
+    }
+    /// See [`RunObserver::experiment_finished`].
+    fn experiment_finished(&self, summary: &Summary) {
+        let _ = summary;
+    }
+}
+
+#[allow(deprecated)]
+impl<T: Observer + ?Sized> RunObserver for T {
+    fn experiment_started(&self, info: &PlanInfo) {
+        Observer::experiment_started(self, info)
+    }
+    fn run_started(&self, key: &RunKey) {
+        Observer::run_started(self, key)
+    }
+    fn run_finished(&self, record: &RunRecord) {
+        Observer::run_finished(self, record)
+    }
+    fn experiment_finished(&self, summary: &Summary) {
+        Observer::experiment_finished(self, summary)
+    }
+}
+
+/// What an experiment is about to do, for [`RunObserver::experiment_started`].
 #[derive(Debug, Clone)]
 pub struct PlanInfo {
     /// The experiment.
@@ -237,7 +276,7 @@ impl<'a> Experiment<'a> {
     /// A run whose algorithm fails (an error, or a panic) is recorded with its error and `t`
     /// null, and the experiment goes on; a failure to build or solve an MDP, or to write the
     /// outputs, stops it (the runs already written stay, and a restart resumes).
-    pub fn run(&self, options: &RunOptions, observer: &dyn Observer) -> Result<Summary> {
+    pub fn run(&self, options: &RunOptions, observer: &dyn RunObserver) -> Result<Summary> {
         let config = &self.config;
         let plan = self.plan()?;
         let out = &options.out;
@@ -372,7 +411,7 @@ impl<'a> Experiment<'a> {
 pub fn run(
     config: &ExperimentConfig,
     options: &RunOptions,
-    observer: &dyn Observer,
+    observer: &dyn RunObserver,
 ) -> Result<Summary> {
     Experiment::new(config.clone()).run(options, observer)
 }
@@ -401,7 +440,7 @@ struct Shared<'s> {
     plan: &'s Plan,
     config_id: &'s str,
     writer: Mutex<Writer>,
-    observer: &'s dyn Observer,
+    observer: &'s dyn RunObserver,
     stop: AtomicBool,
     failure: Mutex<Option<Error>>,
 }

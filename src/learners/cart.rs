@@ -81,9 +81,10 @@ use serde::{Deserialize, Serialize};
 use super::LearnerError;
 use crate::params::{ParamError, ParamGuard};
 
-/// A split criterion.
+/// A split criterion, spelt `gini`, `entropy` or `squared-error` (kebab-case, like every name a
+/// user types; the old `squared_error` is refused with a message naming the new spelling).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(rename_all = "kebab-case", try_from = "String")]
 pub enum Criterion {
     /// Gini impurity `1 - sum_c p_c^2` (classification). The default.
     #[default]
@@ -100,7 +101,7 @@ impl Criterion {
         match self {
             Criterion::Gini => "gini",
             Criterion::Entropy => "entropy",
-            Criterion::SquaredError => "squared_error",
+            Criterion::SquaredError => "squared-error",
         }
     }
 
@@ -116,17 +117,29 @@ impl std::fmt::Display for Criterion {
     }
 }
 
+impl TryFrom<String> for Criterion {
+    type Error = ParamError;
+    fn try_from(s: String) -> Result<Self, ParamError> {
+        s.parse()
+    }
+}
+
 impl std::str::FromStr for Criterion {
     type Err = ParamError;
     fn from_str(s: &str) -> Result<Self, ParamError> {
         match s {
             "gini" => Ok(Criterion::Gini),
             "entropy" => Ok(Criterion::Entropy),
-            "squared_error" | "mse" => Ok(Criterion::SquaredError),
+            "squared-error" | "mse" => Ok(Criterion::SquaredError),
+            "squared_error" => Err(ParamError::new(
+                "criterion",
+                s,
+                "is now spelt `squared-error` (names are kebab-case)",
+            )),
             _ => Err(ParamError::new(
                 "criterion",
                 s,
-                "must be one of gini, entropy, squared_error",
+                "must be one of gini, entropy, squared-error",
             )),
         }
     }

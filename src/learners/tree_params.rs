@@ -76,7 +76,7 @@ impl TreeParams {
             Err(ParamError::new(
                 "criterion",
                 self.criterion,
-                "a classification tree needs gini or entropy (use the regression tree for squared_error)",
+                "a classification tree needs gini or entropy (use the regression tree for squared-error)",
             ))
         }
     }

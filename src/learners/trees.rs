@@ -324,7 +324,7 @@ tree_model!(
 ///
 /// Fits the targets by weighted least squares (criterion squared error, the only one it
 /// accepts); a leaf predicts the weighted mean of its rows' targets. Rows with weight 0 are left
-/// out. Its options are the shared [`TreeParams`], with the criterion `squared_error` by default.
+/// out. Its options are the shared [`TreeParams`], with the criterion `squared-error` by default.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(transparent)]
 pub struct RegressionTree {

@@ -149,7 +149,10 @@ fn learner_options_apply_only_where_they_exist() {
         err(json!({"ridge": 0.5})),
         "invalid parameter `ridge` = 0.5: does not apply to learner `tree`"
     );
-    assert!(err(json!({"criterion": "squared_error"})).contains("`criterion`"));
+    assert!(err(json!({"criterion": "squared-error"})).contains("`criterion`"));
+    // the old snake_case spelling is refused, naming the new one
+    let e = err(json!({"learner": "regression-tree", "criterion": "squared_error"}));
+    assert!(e.contains("is now spelt `squared-error`"), "{e}");
     assert!(err(json!({"learner": "stump", "min_samples_split": 4})).contains("stump"));
     assert!(err(json!({"max_depth": 0})).contains("`max_depth` = 0"));
     assert!(err(json!({"learner": "forest"})).contains("parameter `learner` = \"forest\""));
@@ -188,7 +191,7 @@ fn learner_options_apply_only_where_they_exist() {
         .unwrap()
         .parameters();
     assert_eq!(p["merge_points"], json!(null));
-    assert_eq!(p["criterion"], json!("squared_error"));
+    assert_eq!(p["criterion"], json!("squared-error"));
     let p = build("rcal", &obj(json!({"learner": "linear"})))
         .unwrap()
         .parameters();

@@ -13,27 +13,12 @@
 
 use std::process::ExitCode;
 
-use rcal::boosting::{PointMasses, Regularizer, RegularizerContext};
 use rcal::registry::Registry;
-use serde::{Deserialize, Serialize};
 
-/// `W(q) = 1/N_P sum_j R_hat_j^2` (no options: a unit struct).
-#[derive(Debug, Default, Serialize, Deserialize)]
-struct SquaredReward;
-
-impl Regularizer for SquaredReward {
-    fn value(&self, ctx: &RegularizerContext<'_>) -> f64 {
-        let r = ctx.empirical_rewards();
-        r.iter().map(|x| x * x).sum::<f64>() / r.len() as f64
-    }
-
-    fn subgradient(&self, ctx: &RegularizerContext<'_>, masses: &mut PointMasses<'_>) {
-        let n = ctx.len() as f64;
-        for (j, &r) in ctx.empirical_rewards().iter().enumerate() {
-            masses.add_reward(j, 2.0 * r / n);
-        }
-    }
-}
+// The regulariser itself, in a file `tests/registry.rs` shares.
+#[path = "components/squared_reward.rs"]
+mod squared_reward;
+use squared_reward::SquaredReward;
 
 /// The full `rcal` command with `squared` among the regularisers, e.g.
 /// `cargo run --release --example custom_regularizer -- experiment highway-random --set regularizer=squared --sweep lambda=0.01,0.1,1`.

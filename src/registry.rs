@@ -303,6 +303,40 @@ impl Registry {
         }
     }
 
+    /// `"; `key` is an option of learner `x`: choose it with `learner=x` (--set learner=x)"`
+    /// when registered parts have `key` as an option, else `""`.
+    fn owner_hint(&self, key: &str) -> String {
+        let mut owners = Vec::new();
+        for (name, entry) in &self.learners {
+            if let LearnerEntry::User(c) = entry
+                && c.keys.iter().any(|k| k == key)
+            {
+                owners.push(("learner", name));
+            }
+        }
+        let keyed = |c_keys: &[String]| c_keys.iter().any(|k| k == key);
+        owners.extend(
+            (self.margins.iter())
+                .filter(|(_, c)| keyed(&c.keys))
+                .map(|(n, _)| ("margin", n)),
+        );
+        owners.extend(
+            (self.regularizers.iter())
+                .filter(|(_, c)| keyed(&c.keys))
+                .map(|(n, _)| ("regularizer", n)),
+        );
+        if owners.is_empty() {
+            return String::new();
+        }
+        let list: Vec<String> = owners.iter().map(|(k, n)| format!("{k} `{n}`")).collect();
+        let (kind, name) = owners[0];
+        format!(
+            "; `{key}` {} {}: choose it with `{kind}={name}` (--set {kind}={name})",
+            OPTION_OF,
+            list.join(", ")
+        )
+    }
+
     /// The booster `name` (`"rcal"`, or `"boosted"`, which refuses a non-zero `lambda`) from
     /// `overrides` of [`RcalParams`] and of its parts' options.
     pub fn rcal(&self, name: &str, overrides: &Map<String, Value>) -> Result<Rcal> {
@@ -364,8 +398,11 @@ impl Registry {
             if !claimed {
                 return Err(Error::Other(format!(
                     "algorithm `{name}`: parameter `{k}`: unknown field `{k}` (not a parameter of \
-                     `{name}`, of learner `{}`, margin `{}` or regularizer `{}`)",
-                    params.learner, params.margin, params.regularizer
+                     `{name}`, of learner `{}`, margin `{}` or regularizer `{}`){}",
+                    params.learner,
+                    params.margin,
+                    params.regularizer,
+                    self.owner_hint(&k)
                 )));
             }
         }
@@ -403,6 +440,10 @@ impl Registry {
         ))
     }
 }
+
+/// How an error says that a key is an option of a registered part not chosen (the experiments'
+/// plan passes such an error on: the key applies once the part is chosen).
+pub const OPTION_OF: &str = "is an option of";
 
 /// The names [`build`] knows (the built-in apprentices).
 pub const ALGORITHMS: &[&str] = &["rcal", "boosted", "tree", "scirl", "re", "lspi"];

@@ -1,7 +1,7 @@
 //! A user-defined weak learner and regulariser through the registry and `Experiment`, with a
 //! sweep, checked run by run against fitting the same typed boosters by hand.
 
-use rcal::boosting::{Booster, PointMasses, Regularizer, RegularizerContext};
+use rcal::boosting::Booster;
 use rcal::env::Highway;
 use rcal::evaluation::Evaluator;
 use rcal::experiments::{
@@ -46,26 +46,18 @@ impl WeakLearner for ScaledTable {
     }
 }
 
-/// `W(q) = 1/N_P sum_j R_hat_j^2`.
-#[derive(Debug, Default, Serialize, Deserialize)]
-struct SquaredReward;
-
-impl Regularizer for SquaredReward {
-    fn value(&self, ctx: &RegularizerContext<'_>) -> f64 {
-        let r = ctx.empirical_rewards();
-        r.iter().map(|x| x * x).sum::<f64>() / r.len() as f64
-    }
-    fn subgradient(&self, ctx: &RegularizerContext<'_>, masses: &mut PointMasses<'_>) {
-        let n = ctx.len() as f64;
-        for (j, &r) in ctx.empirical_rewards().iter().enumerate() {
-            masses.add_reward(j, 2.0 * r / n);
-        }
-    }
-}
+// The components of `examples/custom_regularizer.rs` and `examples/custom_learner.rs`, shared.
+#[path = "../examples/components/squared_reward.rs"]
+mod squared_reward;
+use squared_reward::SquaredReward;
+#[path = "../examples/components/nearest_centroid.rs"]
+mod nearest_centroid;
+use nearest_centroid::NearestCentroid;
 
 fn registry() -> Registry {
     let mut r = Registry::builtin();
     r.learner::<ScaledTable>("scaled-table")
+        .learner::<NearestCentroid>("nearest-centroid")
         .regularizer::<SquaredReward>("squared");
     r
 }
@@ -156,4 +148,41 @@ fn an_experiment_sweeps_user_components_like_built_ins() {
         records.iter().map(|r| format!("{:?}", r.t)).collect();
     assert!(ts.len() > 1);
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_user_learners_option_is_swept_once_the_learner_is_chosen_as_for_built_ins() {
+    let registry = registry();
+    let mut config = ExperimentConfig::preset(ExperimentKind::Highway, Preset::Quick);
+    config.datasets = 1;
+    config.horizons = vec![10];
+    config.algorithms = vec!["rcal".into(), "tree".into()];
+    let plan = |config: &ExperimentConfig| {
+        Experiment::new(config.clone())
+            .with_registry(&registry)
+            .plan()
+    };
+    // a built-in learner's option on the default learner (`tree`) is refused, naming the learner
+    config.sweeps = vec![Sweep::new("ridge", vec![json!(0.1), json!(1.0)])];
+    let e = plan(&config).unwrap_err().to_string();
+    assert!(e.contains("does not apply to learner `tree`"), "{e}");
+    // so is a user learner's option, with the learner to choose
+    config.sweeps = vec![Sweep::new("p", vec![json!(1.0), json!(2.0)])];
+    let e = plan(&config).unwrap_err().to_string();
+    assert_eq!(
+        e,
+        "`p` is not a parameter of the selected algorithms as configured; it is an option of \
+         learner `nearest-centroid`: choose it with `learner=nearest-centroid` (--set \
+         learner=nearest-centroid)"
+    );
+    // chosen, it is swept on the algorithm that has it (not on the tree baseline)
+    config.overrides = json!({"learner": "nearest-centroid"})
+        .as_object()
+        .unwrap()
+        .clone();
+    let plan = plan(&config).unwrap();
+    let p = plan.applies.iter().find(|a| a.key == "p").unwrap();
+    assert_eq!(p.algorithms, ["rcal"]);
+    let series: Vec<String> = plan.series().iter().map(|s| s.label()).collect();
+    assert_eq!(series, ["rcal p=1.0", "rcal p=2.0", "tree"]);
 }

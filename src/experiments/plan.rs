@@ -176,6 +176,26 @@ fn applicability(
             )));
         }
     }
+    if algorithms.is_empty() && refusal.is_none() {
+        // A key no selected algorithm has as configured may be an option of a registered part
+        // not chosen (a user learner's): the builder's error says which part to choose.
+        for ((name, _), base) in defaults
+            .iter()
+            .zip(bases)
+            .take(usize::from(!values.is_empty()) * bases.len())
+        {
+            let mut one = base.clone();
+            one.insert(key.to_string(), values[0].clone());
+            if let Err(e) = build(name, &one)
+                && let Some(i) = e.to_string().find(crate::registry::OPTION_OF)
+            {
+                let hint = e.to_string()[i..].to_string();
+                return Err(Error::Other(format!(
+                    "`{key}` is not a parameter of the selected algorithms as configured; it {hint}"
+                )));
+            }
+        }
+    }
     if algorithms.is_empty() {
         return Err(match refusal {
             Some((name, (v, e))) => Error::Other(format!(

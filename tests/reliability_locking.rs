@@ -2,13 +2,13 @@
 //! "in use by pid N" at once, and two configurations racing on a new folder never mix.
 
 mod common;
-use common::{rcal_in, scratch};
+use common::{command, rcal_in, scratch, tiny_experiment};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// A slow experiment (several SCIRL runs) started in the background on `out`.
 fn start(dir: &std::path::Path, out: &str, seed: &str) -> std::process::Child {
-    Command::new(env!("CARGO_BIN_EXE_rcal"))
+    command()
         .args([
             "experiment",
             "highway-random",
@@ -47,21 +47,7 @@ fn wait_locked(dir: &std::path::Path, out: &str) -> u32 {
 #[test]
 fn a_second_process_is_refused_with_the_first_ones_pid() {
     let d = scratch("locking-second");
-    let r = rcal_in(
-        &d,
-        &[
-            "experiment",
-            "highway",
-            "--datasets",
-            "1",
-            "--he",
-            "5",
-            "--algorithms",
-            "tree",
-            "--out",
-            "e",
-        ],
-    );
+    let r = rcal_in(&d, &tiny_experiment("e"));
     assert_eq!(r.code, Some(0), "{r:?}");
     // This test process holds the folder, as a running experiment would.
     let held = rcal::lock::FolderLock::exclusive(&d.join("e")).unwrap();

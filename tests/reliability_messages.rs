@@ -2,24 +2,11 @@
 //! `Some(...)`), a byte-order mark or a JSON value of the wrong kind named as such.
 
 mod common;
-use common::{rcal_in, scratch};
+use common::{TINY_DEMOS, rcal_in, scratch};
 
 fn setup(name: &str) -> std::path::PathBuf {
     let d = scratch(name);
-    let r = rcal_in(
-        &d,
-        &[
-            "demos",
-            "--env",
-            "highway",
-            "--trajectories",
-            "1",
-            "--length",
-            "5",
-            "-o",
-            "d.jsonl",
-        ],
-    );
+    let r = rcal_in(&d, TINY_DEMOS);
     assert_eq!(r.code, Some(0), "{r:?}");
     d
 }

@@ -3,7 +3,7 @@
 //! limit, within seconds and bounded memory (each run is capped at 1 GB of address space).
 
 mod common;
-use common::{rcal_in, scratch};
+use common::{TINY_DEMOS, rcal_in, scratch};
 
 const MAX: &str = "18446744073709551615";
 
@@ -131,20 +131,7 @@ fn experiment_plans_are_counted_without_wrapping() {
 #[test]
 fn fit_rounds_and_iterations_are_bounded() {
     let d = scratch("sizes-fit");
-    let r = rcal_in(
-        &d,
-        &[
-            "demos",
-            "--env",
-            "highway",
-            "--trajectories",
-            "1",
-            "--length",
-            "5",
-            "-o",
-            "d.jsonl",
-        ],
-    );
+    let r = rcal_in(&d, TINY_DEMOS);
     assert_eq!(r.code, Some(0), "{r:?}");
     for (flag, value, algorithm) in [
         ("--rounds", "100000000", "rcal"),

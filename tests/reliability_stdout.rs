@@ -2,17 +2,11 @@
 //! convention), a full device is a one-line error, never a panic.
 
 mod common;
-use common::scratch;
+use common::{command, scratch, tiny_experiment};
 use std::process::{Command, Stdio};
 
-fn rcal() -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_rcal"));
-    c.env("RAYON_NUM_THREADS", "2");
-    c
-}
-
 fn garnet(dir: &std::path::Path) {
-    let s = rcal()
+    let s = command()
         .args(["env", "export", "garnet", "--seed", "2", "-o"])
         .arg(dir.join("g.json"))
         .status()
@@ -27,18 +21,7 @@ fn printers() -> Vec<Vec<&'static str>> {
         vec!["env", "info", "highway"],
         vec!["mdp", "solve", "g.json"],
         vec!["evaluate", "m.json", "--env", "highway"],
-        vec![
-            "experiment",
-            "highway",
-            "--datasets",
-            "1",
-            "--he",
-            "5",
-            "--algorithms",
-            "tree",
-            "--out",
-            "e",
-        ],
+        tiny_experiment("e").to_vec(),
         vec!["summarize", "e"],
         vec![
             "experiment",
@@ -60,7 +43,7 @@ fn setup(name: &str) -> std::path::PathBuf {
     let d = scratch(name);
     garnet(&d);
     let run = |args: &[&str]| {
-        let o = rcal().args(args).current_dir(&d).output().unwrap();
+        let o = command().args(args).current_dir(&d).output().unwrap();
         assert!(
             o.status.success(),
             "{args:?}: {}",
@@ -92,7 +75,7 @@ fn a_full_stdout_is_a_one_line_error() {
             .write(true)
             .open("/dev/full")
             .unwrap();
-        let o = rcal()
+        let o = command()
             .args(&args)
             .current_dir(&d)
             .stdout(full)
@@ -116,7 +99,7 @@ fn a_closed_pipe_ends_quietly_with_status_141() {
         // The reading end is closed before the command starts.
         let (reader, writer) = std::io::pipe().unwrap();
         drop(reader);
-        let o = rcal()
+        let o = command()
             .args(&args)
             .current_dir(&d)
             .stdout(writer)
@@ -135,7 +118,7 @@ fn a_closed_pipe_ends_quietly_with_status_141() {
 #[test]
 fn a_closed_stderr_is_no_panic() {
     let d = setup("stdout-stderr");
-    let o = rcal()
+    let o = command()
         .args([
             "demos", "--env", "highway", "--length", "5", "-o", "x.jsonl",
         ])

@@ -3,7 +3,7 @@
 //! run of the same command; `summarize` never replaces results it cannot rebuild.
 
 mod common;
-use common::{rcal_in, scratch};
+use common::{rcal_in, scratch, tiny_experiment};
 use serde_json::Value;
 use std::path::Path;
 
@@ -208,21 +208,7 @@ fn summarize_never_replaces_results_it_cannot_rebuild() {
         "{r:?}"
     );
     // Another configuration's folder: refused.
-    let r = rcal_in(
-        &d,
-        &[
-            "experiment",
-            "highway",
-            "--datasets",
-            "1",
-            "--he",
-            "5",
-            "--algorithms",
-            "tree",
-            "--out",
-            "other",
-        ],
-    );
+    let r = rcal_in(&d, &tiny_experiment("other"));
     assert_eq!(r.code, Some(0));
     let other = std::fs::read(d.join("other/summary.json")).unwrap();
     let r = rcal_in(&d, &["summarize", "s1", "s2", "--out", "other"]);

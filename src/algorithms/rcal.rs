@@ -154,40 +154,56 @@ impl RcalParams {
     }
 }
 
+/// The built-in learners' options of [`RcalParams`] with their values, `None` when unset.
+fn builtin_options(p: &RcalParams) -> [(&'static str, Option<String>); 7] {
+    let text = |v: Option<&dyn ToString>| v.map(ToString::to_string);
+    [
+        ("max_depth", text(p.max_depth.as_ref().map(|v| v as _))),
+        (
+            "min_samples_split",
+            text(p.min_samples_split.as_ref().map(|v| v as _)),
+        ),
+        (
+            "min_samples_leaf",
+            text(p.min_samples_leaf.as_ref().map(|v| v as _)),
+        ),
+        (
+            "min_weight_fraction_leaf",
+            text(p.min_weight_fraction_leaf.as_ref().map(|v| v as _)),
+        ),
+        ("criterion", text(p.criterion.as_ref().map(|v| v as _))),
+        (
+            "action_encoding",
+            text(p.action_encoding.as_ref().map(|v| v as _)),
+        ),
+        ("ridge", text(p.ridge.as_ref().map(|v| v as _))),
+    ]
+}
+
+/// The first built-in learner option of `p` that is set and not in `allowed`, refused for
+/// `p.learner`; `Ok(())` when there is none.
+fn refuse_options_except(p: &RcalParams, allowed: &[&str]) -> Result<(), ParamError> {
+    let first = builtin_options(p).into_iter().find_map(|(name, value)| {
+        value
+            .filter(|_| !allowed.contains(&name))
+            .map(|v| (name, v))
+    });
+    match first {
+        Some((name, value)) => Err(ParamError::new(
+            name,
+            value,
+            format!("does not apply to learner `{}`", p.learner),
+        )),
+        None => Ok(()),
+    }
+}
+
 /// The built-in learners' options of [`RcalParams`] (`max_depth`, `min_samples_split`,
 /// `min_samples_leaf`, `min_weight_fraction_leaf`, `criterion`, `action_encoding`, `ridge`):
 /// `Ok(())` when none is set, else the first one set, refused for `learner`. (`merge_points` is
 /// a booster option, checked by [`merge_points`] against the learner's kind.)
 pub fn no_builtin_options(p: &RcalParams) -> Result<(), ParamError> {
-    let refuse = |name: &str, value: String| {
-        Err(ParamError::new(
-            name,
-            value,
-            format!("does not apply to learner `{}`", p.learner),
-        ))
-    };
-    if let Some(d) = p.max_depth {
-        return refuse("max_depth", d.to_string());
-    }
-    if let Some(n) = p.min_samples_split {
-        return refuse("min_samples_split", n.to_string());
-    }
-    if let Some(n) = p.min_samples_leaf {
-        return refuse("min_samples_leaf", n.to_string());
-    }
-    if let Some(f) = p.min_weight_fraction_leaf {
-        return refuse("min_weight_fraction_leaf", f.to_string());
-    }
-    if let Some(c) = p.criterion {
-        return refuse("criterion", c.to_string());
-    }
-    if let Some(e) = p.action_encoding {
-        return refuse("action_encoding", e.to_string());
-    }
-    if let Some(r) = p.ridge {
-        return refuse("ridge", r.to_string());
-    }
-    Ok(())
+    refuse_options_except(p, &[])
 }
 
 /// The booster's `merge_points` as used with a learner that is a `classifier` or not: a
@@ -217,16 +233,15 @@ pub mod builtin {
     /// What a built-in learner entry makes.
     pub type Made = (Arc<dyn BoostLearner>, RcalParams);
 
-    fn refuse_ridge(p: &RcalParams) -> Result<(), ParamError> {
-        match p.ridge {
-            Some(r) => Err(ParamError::new(
-                "ridge",
-                r,
-                format!("does not apply to learner `{}`", p.learner),
-            )),
-            None => Ok(()),
-        }
-    }
+    /// The options of the grown trees (every built-in option but `ridge`).
+    const TREE_OPTIONS: &[&str] = &[
+        "max_depth",
+        "min_samples_split",
+        "min_samples_leaf",
+        "min_weight_fraction_leaf",
+        "criterion",
+        "action_encoding",
+    ];
 
     /// `p` with the tree options of `t` reported (`max_depth` and `min_samples_split` only for
     /// `grown` trees, not stumps) and `merge_points` resolved for the tree's kind.
@@ -249,49 +264,63 @@ pub mod builtin {
         Ok(r)
     }
 
+    /// A grown tree (`t` with `p`'s tree options) or a stump (`grown = false`), checked and
+    /// reported.
+    fn tree_learner<T>(p: &RcalParams, t: T, grown: bool) -> Result<Made, ParamError>
+    where
+        T: WeakLearner + ParamGuard + Clone + TreeLearner + 'static,
+    {
+        let allowed = if grown {
+            TREE_OPTIONS
+        } else {
+            &TREE_OPTIONS[2..]
+        };
+        refuse_options_except(p, allowed)?;
+        let defaults = t.tree_params();
+        let t = t.with_tree_params(p.tree_params(defaults));
+        t.check()?;
+        let r = report_tree(p, &t.tree_params(), grown, t.is_classifier())?;
+        Ok((Arc::new(Typed(t)), r))
+    }
+
+    /// The tree learners' shared options, read and set.
+    trait TreeLearner: Sized {
+        fn tree_params(&self) -> TreeParams;
+        fn with_tree_params(self, t: TreeParams) -> Self;
+    }
+
+    macro_rules! tree_learner {
+        ($($t:ty),*) => {$(
+            impl TreeLearner for $t {
+                fn tree_params(&self) -> TreeParams {
+                    self.params
+                }
+                fn with_tree_params(self, t: TreeParams) -> Self {
+                    self.with_params(t)
+                }
+            }
+        )*};
+    }
+    tree_learner!(ClassificationTree, RegressionTree, Stump);
+
     /// [`ClassificationTree`]: the paper's weighted CART classification tree.
     pub fn tree(p: &RcalParams) -> Result<Made, ParamError> {
-        let t = ClassificationTree::default();
-        let t = t.with_params(p.tree_params(t.params));
-        t.check()?;
-        refuse_ridge(p)?;
-        let r = report_tree(p, &t.params, true, t.is_classifier())?;
-        Ok((Arc::new(Typed(t)), r))
+        tree_learner(p, ClassificationTree::default(), true)
     }
 
     /// [`RegressionTree`]: a weighted CART regression tree.
     pub fn regression_tree(p: &RcalParams) -> Result<Made, ParamError> {
-        let t = RegressionTree::default();
-        let t = t.with_params(p.tree_params(t.params));
-        t.check()?;
-        refuse_ridge(p)?;
-        let r = report_tree(p, &t.params, true, t.is_classifier())?;
-        Ok((Arc::new(Typed(t)), r))
+        tree_learner(p, RegressionTree::default(), true)
     }
 
     /// [`Stump`]: a depth-1 tree (a regressor with `criterion = squared-error`).
     pub fn stump(p: &RcalParams) -> Result<Made, ParamError> {
-        let only = RcalParams {
-            min_samples_leaf: None,
-            min_weight_fraction_leaf: None,
-            criterion: None,
-            action_encoding: None,
-            ..p.clone()
-        };
-        no_builtin_options(&only)?;
-        let t = Stump::default();
-        let t = t.with_params(p.tree_params(t.params));
-        t.check()?;
-        let r = report_tree(p, &t.params, false, t.is_classifier())?;
-        Ok((Arc::new(Typed(t)), r))
+        tree_learner(p, Stump::default(), false)
     }
 
     /// [`LinearLeastSquares`]: ridge least squares, one linear function of the state per action.
     pub fn linear(p: &RcalParams) -> Result<Made, ParamError> {
-        no_builtin_options(&RcalParams {
-            ridge: None,
-            ..p.clone()
-        })?;
+        refuse_options_except(p, &["ridge"])?;
         let mut t = LinearLeastSquares::default();
         if let Some(r) = p.ridge {
             t = t.with_ridge(r);

@@ -117,3 +117,40 @@ pub fn mdp_text(gamma: f64, rewards: &[&[f64]]) -> String {
         trans.join(", ")
     )
 }
+
+/// `rcal demos`: one Highway trajectory of length 5 into `d.jsonl` (the fixture most tests start
+/// from).
+pub const TINY_DEMOS: &[&str] = &[
+    "demos",
+    "--env",
+    "highway",
+    "--trajectories",
+    "1",
+    "--length",
+    "5",
+    "-o",
+    "d.jsonl",
+];
+
+/// `rcal experiment highway`, one dataset of `H_E = 5`, the tree baseline only, into `out`.
+pub fn tiny_experiment(out: &str) -> [&str; 10] {
+    [
+        "experiment",
+        "highway",
+        "--datasets",
+        "1",
+        "--he",
+        "5",
+        "--algorithms",
+        "tree",
+        "--out",
+        out,
+    ]
+}
+
+/// The binary as a [`Command`] (2 worker threads), for runs that need their own pipes.
+pub fn command() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_rcal"));
+    c.env("RAYON_NUM_THREADS", "2");
+    c
+}

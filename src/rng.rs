@@ -172,6 +172,7 @@ fn splitmix(mut z: u64) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use approx::abs_diff_eq;
     use rand::RngCore;
 
     const FIRST_OF_SEED_0: u64 = 13_080_132_717_333_068_652;
@@ -204,11 +205,14 @@ mod tests {
         }
         for i in 1..ZIG_LAYERS - 1 {
             let area = t.x[i] * (t.f[i + 1] - t.f[i]);
-            assert!((area - ZIG_V).abs() < 1e-12, "layer {i}: area {area}");
+            assert!(
+                abs_diff_eq!(area, ZIG_V, epsilon = 1e-12),
+                "layer {i}: area {area}"
+            );
         }
         // the top layer closes at the mode: f(x_127) + V / x_127 ~ 1
         let top = t.f[ZIG_LAYERS - 1] + ZIG_V / t.x[ZIG_LAYERS - 1];
-        assert!((top - 1.0).abs() < 1e-9, "{top}");
+        assert!(abs_diff_eq!(top, 1.0, epsilon = 1e-9), "{top}");
     }
 
     #[test]
@@ -220,13 +224,17 @@ mod tests {
         let m = xs.iter().sum::<f64>() / k as f64;
         let var = xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / k as f64;
         // standard errors: mean 1/sqrt(k) ~ 0.0022, variance sqrt(2/k) ~ 0.0032
-        assert!(m.abs() < 0.011, "mean {m}");
-        assert!((var - 1.0).abs() < 0.016, "variance {var}");
+        assert!(abs_diff_eq!(m, 0.0, epsilon = 0.011), "mean {m}");
+        assert!(abs_diff_eq!(var, 1.0, epsilon = 0.016), "variance {var}");
         // tails: P(|Z| > 2) = 0.0455 (sd 4.7e-4), P(|Z| > R = 3.4426) = 5.76e-4 (sd 5.4e-5)
         let beyond = |c: f64| xs.iter().filter(|x| x.abs() > c).count() as f64 / k as f64;
-        assert!((beyond(2.0) - 0.045_500).abs() < 0.0025, "{}", beyond(2.0));
         assert!(
-            (beyond(ZIG_R) - 5.76e-4).abs() < 2.7e-4,
+            abs_diff_eq!(beyond(2.0), 0.045_500, epsilon = 0.0025),
+            "{}",
+            beyond(2.0)
+        );
+        assert!(
+            abs_diff_eq!(beyond(ZIG_R), 5.76e-4, epsilon = 2.7e-4),
             "{}",
             beyond(ZIG_R)
         );

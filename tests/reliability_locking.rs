@@ -3,7 +3,7 @@
 
 mod common;
 use common::{command, rcal_in, scratch, tiny_experiment};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 /// A slow experiment (several SCIRL runs) started in the background on `out`.

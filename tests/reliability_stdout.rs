@@ -3,7 +3,7 @@
 
 mod common;
 use common::{command, scratch, tiny_experiment};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 
 fn garnet(dir: &std::path::Path) {
     let s = command()

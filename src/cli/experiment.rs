@@ -16,6 +16,13 @@ use rcal::experiments::{
 use rcal::mdp::SparseMdp;
 use serde_json::Value;
 
+/// How the output lists name the figures: the plots, or that this build has none.
+#[cfg(feature = "plot")]
+const PLOTS: &str = "plots (svg, png)";
+/// How the output lists name the figures: the plots, or that this build has none.
+#[cfg(not(feature = "plot"))]
+const PLOTS: &str = "no plots (plots are not built: rcal was compiled without the `plot` feature)";
+
 /// `rcal experiment` arguments.
 #[derive(Debug, Args)]
 pub struct ExperimentArgs {
@@ -103,7 +110,8 @@ pub struct SummarizeArgs {
     /// Experiment output folders of one configuration (for example the shards' folders).
     #[arg(required = true)]
     dirs: Vec<PathBuf>,
-    /// Where to write the merged config.json, summary.json, table.txt and plots [the folder,
+    /// Where to write the merged config.json, summary.json, table.txt and plots (with the `plot`
+    /// feature) [the folder,
     /// when only one is given].
     #[arg(long)]
     out: Option<PathBuf>,
@@ -351,7 +359,7 @@ pub fn summarize(args: SummarizeArgs) -> rcal::Result<()> {
     let summary = experiments::summarize(&args.dirs, &out)?;
     super::print(&summary.table())?;
     eprintln!(
-        "merged {} runs from {} folder(s) into {}: config.json, summary.json, paired.json, table.txt, plots (svg, png)",
+        "merged {} runs from {} folder(s) into {}: config.json, summary.json, paired.json, table.txt, {PLOTS}",
         summary.finished_runs,
         args.dirs.len(),
         out.display()
@@ -538,7 +546,7 @@ impl Progress {
             );
         }
         eprintln!(
-            "outputs in {}: runs.jsonl, config.json, summary.json, paired.json, table.txt, plots (svg, png)",
+            "outputs in {}: runs.jsonl, config.json, summary.json, paired.json, table.txt, {PLOTS}",
             options.out.display()
         );
         printed?;

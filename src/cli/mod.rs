@@ -50,10 +50,10 @@ enum Command {
     Mdp(mdp::MdpCommand),
     /// Run one of the paper's experiments, or its protocol on your own MDP file (`experiment mdp
     /// --mdp FILE.json`), or a sweep: parallel, resumable, shardable; writes
-    /// runs.jsonl, summary.json, the table and the plots.
+    /// runs.jsonl, summary.json, the table and the plots (with the `plot` feature).
     Experiment(Box<experiment::ExperimentArgs>),
     /// Merge the runs of experiment folders (the shards of one configuration) into one summary,
-    /// table and plots.
+    /// table and plots (with the `plot` feature).
     Summarize(experiment::SummarizeArgs),
     /// The built-in environments (Highway, structured Garnets): export them, describe them.
     #[command(subcommand)]

@@ -10,6 +10,7 @@ use crate::error::{Error, Result};
 use crate::mdp::SparseMdp;
 use crate::policy::{DeterministicPolicy, UniformPolicy};
 use crate::rng;
+use crate::solve::Solution;
 
 /// Stream tag of Garnet generation.
 pub(crate) const TAG_MDP: u64 = 1;
@@ -29,6 +30,31 @@ pub(crate) const TAG_FIT: u64 = 4;
 pub trait Environment: Sync {
     /// MDP `index` under `seed`.
     fn mdp(&self, index: usize, seed: u64) -> Result<SparseMdp>;
+
+    /// The expert of MDP `index` under `seed` when it is already solved (policy iteration with
+    /// the tie rule on that very MDP), so the runner need not solve it again; `None` (the
+    /// default): the runner solves it.
+    fn solved_expert(&self, index: usize, seed: u64) -> Option<Solution> {
+        let _ = (index, seed);
+        None
+    }
+}
+
+/// One MDP with its expert already solved ([`Experiment::on_mdp`](super::Experiment::on_mdp)
+/// solves it to check the criterion, and the runs reuse it).
+pub(crate) struct SolvedMdp {
+    pub(crate) mdp: SparseMdp,
+    pub(crate) expert: Solution,
+}
+
+impl Environment for SolvedMdp {
+    fn mdp(&self, _index: usize, _seed: u64) -> Result<SparseMdp> {
+        Ok(self.mdp.clone())
+    }
+
+    fn solved_expert(&self, _index: usize, _seed: u64) -> Option<Solution> {
+        Some(self.expert.clone())
+    }
 }
 
 impl<F> Environment for F

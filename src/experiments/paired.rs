@@ -157,10 +157,14 @@ mod tests {
         let summary = Summary::from_records(&manifest, &records).unwrap();
         // rcal: mean 0.3, population variance (0.04 + 0.01 + 0.01 + 0.04) / 4 = 0.025
         let rcal = &summary.results[0];
-        assert!((rcal.sem.unwrap() - (0.025f64).sqrt() / 2.0).abs() < 1e-12);
+        approx::assert_abs_diff_eq!(rcal.sem.unwrap(), (0.025f64).sqrt() / 2.0, epsilon = 1e-12);
         // tree: 0.3 0.1 0.2: mean 0.2, variance 0.02 / 3
         let tree = &summary.results[1];
-        assert!((tree.sem.unwrap() - (0.02f64 / 3.0).sqrt() / 3f64.sqrt()).abs() < 1e-12);
+        approx::assert_abs_diff_eq!(
+            tree.sem.unwrap(),
+            (0.02f64 / 3.0).sqrt() / 3f64.sqrt(),
+            epsilon = 1e-12
+        );
 
         // paired on datasets 0, 1, 2: differences -0.2, 0.3, 0.0; mean 0.1 / 3;
         // variance ((-0.2 - m)^2 + (0.3 - m)^2 + m^2) / 3
@@ -174,7 +178,7 @@ mod tests {
         );
         let m = 0.1 / 3.0;
         let var = ((-0.2f64 - m).powi(2) + (0.3f64 - m).powi(2) + m * m) / 3.0;
-        assert!((row.mean_diff.unwrap() - m).abs() < 1e-12);
-        assert!((row.sem_diff.unwrap() - (var / 3.0).sqrt()).abs() < 1e-12);
+        approx::assert_abs_diff_eq!(row.mean_diff.unwrap(), m, epsilon = 1e-12);
+        approx::assert_abs_diff_eq!(row.sem_diff.unwrap(), (var / 3.0).sqrt(), epsilon = 1e-12);
     }
 }

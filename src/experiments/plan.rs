@@ -176,20 +176,18 @@ fn applicability(
             )));
         }
     }
-    if algorithms.is_empty() && refusal.is_none() {
+    if let (true, None, Some(first)) = (algorithms.is_empty(), &refusal, values.first()) {
         // A key no selected algorithm has as configured may be an option of a registered part
         // not chosen (a user learner's): the builder's error says which part to choose.
-        for ((name, _), base) in defaults
-            .iter()
-            .zip(bases)
-            .take(usize::from(!values.is_empty()) * bases.len())
-        {
+        for ((name, _), base) in defaults.iter().zip(bases) {
             let mut one = base.clone();
-            one.insert(key.to_string(), values[0].clone());
-            if let Err(e) = build(name, &one)
-                && let Some(i) = e.to_string().find(crate::registry::OPTION_OF)
+            one.insert(key.to_string(), first.clone());
+            let message = build(name, &one).err().map(|e| e.to_string());
+            if let Some(i) = message
+                .as_deref()
+                .and_then(|m| m.find(crate::registry::OPTION_OF))
             {
-                let hint = e.to_string()[i..].to_string();
+                let hint = &message.as_deref().unwrap_or_default()[i..];
                 return Err(Error::Other(format!(
                     "`{key}` is not a parameter of the selected algorithms as configured; it {hint}"
                 )));

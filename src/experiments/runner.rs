@@ -12,7 +12,9 @@ use serde_json::{Map, Value};
 
 use super::ExperimentError;
 use super::config::{ExperimentConfig, ExperimentKind, Shard, fnv1a};
-use super::environment::{Environment, MdpFile, StandardEnvironment, TAG_FIT, dataset, with_gamma};
+use super::environment::{
+    Environment, MdpFile, SolvedMdp, StandardEnvironment, TAG_FIT, dataset, with_gamma,
+};
 use super::plan::{Applicability, Builder, Plan, RunKey, RunSpec, Series};
 use super::records::{self, RunRecord, Writer};
 use super::summary::{Manifest, Summary, write_outputs};
@@ -232,7 +234,9 @@ impl<'a> Experiment<'a> {
         let evaluator = Evaluator::new(&mdp)
             .map_err(|e| Error::Other(format!("solving the MDP's expert: {e}")))?;
         check_criterion(&evaluator)?;
-        Ok(Experiment::new(config).with_environment(mdp))
+        // the runs reuse this expert rather than solving the MDP again
+        let expert = evaluator.expert().clone();
+        Ok(Experiment::new(config).with_environment(SolvedMdp { mdp, expert }))
     }
 
     /// Run on the MDPs of `environment` instead (MDP `i` for `i` in `0..num_mdps`).
@@ -471,7 +475,11 @@ impl Shared<'_> {
             Ok(m) => m,
             Err(e) => return self.fail(context(e)),
         };
-        let evaluator = match Evaluator::new(&mdp) {
+        let solved = match environment.solved_expert(index, self.config.seed) {
+            Some(expert) => Ok(Evaluator::with_expert(&mdp, expert)),
+            None => Evaluator::new(&mdp),
+        };
+        let evaluator = match solved {
             Ok(ev) => ev,
             Err(e) => return self.fail(context(Error::Other(format!("solving the expert: {e}")))),
         };

@@ -580,8 +580,8 @@ mod tests {
     fn population_std() {
         // 0, 1/3, 1/3, 0: mean 1/6, deviations all 1/6, std 1/6.
         let (m, s) = mean_std(&[0.0, 1.0 / 3.0, 1.0 / 3.0, 0.0]);
-        assert!((m.unwrap() - 1.0 / 6.0).abs() < 1e-15);
-        assert!((s.unwrap() - 1.0 / 6.0).abs() < 1e-15);
+        approx::assert_abs_diff_eq!(m.unwrap(), 1.0 / 6.0, epsilon = 1e-15);
+        approx::assert_abs_diff_eq!(s.unwrap(), 1.0 / 6.0, epsilon = 1e-15);
         assert_eq!(mean_std(&[]), (None, None));
     }
 }

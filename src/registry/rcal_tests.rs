@@ -10,6 +10,7 @@ use crate::mdp::Task;
 use crate::mdp::{Duplicates, SparseMdp, SparseMdpBuilder};
 use crate::model::FittedModel;
 use crate::registry::build;
+use approx::abs_diff_eq;
 use serde_json::json;
 
 fn obj(v: serde_json::Value) -> serde_json::Map<String, serde_json::Value> {
@@ -276,7 +277,10 @@ fn a_mixed_ensemble_built_from_parts_saves_and_loads() {
     }
     let back = FittedModel::from_json(&json).unwrap();
     for (got, want) in model.scores(&task).unwrap().iter().zip(&expected) {
-        assert!((got - want).abs() < 1e-12, "{got} vs {want}");
+        assert!(
+            abs_diff_eq!(*got, *want, epsilon = 1e-12),
+            "{got} vs {want}"
+        );
     }
     assert_eq!(back.scores(&task).unwrap(), model.scores(&task).unwrap());
 }

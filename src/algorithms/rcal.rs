@@ -156,27 +156,27 @@ impl RcalParams {
 
 /// The built-in learners' options of [`RcalParams`] with their values, `None` when unset.
 fn builtin_options(p: &RcalParams) -> [(&'static str, Option<String>); 7] {
-    let text = |v: Option<&dyn ToString>| v.map(ToString::to_string);
+    let text = |v: &dyn ToString| v.to_string();
     [
-        ("max_depth", text(p.max_depth.as_ref().map(|v| v as _))),
+        ("max_depth", p.max_depth.as_ref().map(|v| text(v))),
         (
             "min_samples_split",
-            text(p.min_samples_split.as_ref().map(|v| v as _)),
+            p.min_samples_split.as_ref().map(|v| text(v)),
         ),
         (
             "min_samples_leaf",
-            text(p.min_samples_leaf.as_ref().map(|v| v as _)),
+            p.min_samples_leaf.as_ref().map(|v| text(v)),
         ),
         (
             "min_weight_fraction_leaf",
-            text(p.min_weight_fraction_leaf.as_ref().map(|v| v as _)),
+            p.min_weight_fraction_leaf.as_ref().map(|v| text(v)),
         ),
-        ("criterion", text(p.criterion.as_ref().map(|v| v as _))),
+        ("criterion", p.criterion.as_ref().map(|v| text(v))),
         (
             "action_encoding",
-            text(p.action_encoding.as_ref().map(|v| v as _)),
+            p.action_encoding.as_ref().map(|v| text(v)),
         ),
-        ("ridge", text(p.ridge.as_ref().map(|v| v as _))),
+        ("ridge", p.ridge.as_ref().map(|v| text(v))),
     ]
 }
 

@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use pyo3::prelude::*;
 
 use rcal::experiments::{
-    Experiment, ExperimentConfig, ExperimentKind, RunObserver, PlanInfo, Preset, RunOptions,
+    Experiment, ExperimentConfig, ExperimentKind, PlanInfo, Preset, RunObserver, RunOptions,
     RunRecord, Shard,
 };
 

@@ -13,7 +13,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 use serde_json::{Map, Value};
 
-use rcal::boosting::{RoundObserver, Round, Stats};
+use rcal::boosting::{Round, RoundObserver, Stats};
 use rcal::data::{Demonstrations, Transition};
 use rcal::mdp::Task;
 use rcal::model::{Apprentice, FittedModel};

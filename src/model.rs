@@ -35,6 +35,40 @@ pub trait Apprentice: Send + Sync + Debug {
         demos: &Demonstrations,
         rng: &mut dyn RngCore,
     ) -> Result<FittedModel>;
+
+    /// The parameter whose values are prefix lengths of one fit (`"rounds"` for the boosters),
+    /// when the apprentice can fit once and give the model of every prefix
+    /// ([`fit_prefixes`](Apprentice::fit_prefixes)); `None` (the default) otherwise.
+    ///
+    /// Naming a key is a promise: the apprentice with the key set to `k` fits, from a given
+    /// random stream, bit for bit the `k`-th model [`fit_prefixes`](Apprentice::fit_prefixes)
+    /// gives from the same stream (a booster's first `k` rounds draw what its `k`-round fit
+    /// draws). The experiments then key the fit stream without the key's value and score a
+    /// sweep of it from one fit per dataset.
+    fn prefix_key(&self) -> Option<&str> {
+        None
+    }
+
+    /// Fit once, at the largest of `lengths`, and give the model of each length, in the order
+    /// of `lengths`: what this apprentice with its [`prefix_key`](Apprentice::prefix_key) set
+    /// to that length fits from the same `rng` (`self`'s own value of the key is not used).
+    ///
+    /// The default refuses: the apprentice has no prefixes. An error is not final: the
+    /// experiments then fit each length on its own (a fit that fails in round 40 still has a
+    /// 30-round prefix).
+    fn fit_prefixes(
+        &self,
+        task: &Task<'_>,
+        demos: &Demonstrations,
+        rng: &mut dyn RngCore,
+        lengths: &[usize],
+    ) -> Result<Vec<FittedModel>> {
+        let _ = (task, demos, rng, lengths);
+        Err(Error::Other(format!(
+            "algorithm `{}` does not fit prefixes",
+            self.name()
+        )))
+    }
 }
 
 /// A learned score function `q(s, a)`, serialisable under a registered name (typetag).

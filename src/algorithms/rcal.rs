@@ -433,8 +433,25 @@ impl Rcal {
         rng: &mut dyn RngCore,
         observer: &mut dyn Observer,
     ) -> Result<FittedModel> {
-        self.params.check()?;
-        let p = &self.params;
+        let ensemble = self.boost(&self.params, task, demos, rng, observer)?;
+        Ok(FittedModel::new(
+            self.name.clone(),
+            self.parameters(),
+            task,
+            Box::new(ensemble),
+        ))
+    }
+
+    /// Boost with parameters `p` (this apprentice's, or with other `rounds`).
+    fn boost(
+        &self,
+        p: &RcalParams,
+        task: &Task<'_>,
+        demos: &Demonstrations,
+        rng: &mut dyn RngCore,
+        observer: &mut dyn Observer,
+    ) -> Result<Ensemble> {
+        p.check()?;
         let steps = PowerDecay {
             scale: p.step_scale,
             exponent: p.step_exponent,
@@ -445,13 +462,7 @@ impl Rcal {
             steps: &steps,
             params: p.boost_params(),
         };
-        let ensemble = self.learner.boost(&parts, task, demos, rng, observer)?;
-        Ok(FittedModel::new(
-            self.name.clone(),
-            self.parameters(),
-            task,
-            Box::new(ensemble),
-        ))
+        Ok(self.learner.boost(&parts, task, demos, rng, observer)?)
     }
 }
 
@@ -471,6 +482,48 @@ impl Apprentice for Rcal {
         rng: &mut dyn RngCore,
     ) -> Result<FittedModel> {
         self.fit_observed(task, demos, rng, &mut ())
+    }
+
+    /// `"rounds"`: the steps `xi_i` depend on the round index only, so the first `k` rounds of
+    /// a fit are the `k`-round fit.
+    fn prefix_key(&self) -> Option<&str> {
+        Some("rounds")
+    }
+
+    /// One fit at the most rounds of `lengths`, cut after each length's rounds
+    /// ([`Ensemble::prefixes`]); each model reports its own `rounds`.
+    fn fit_prefixes(
+        &self,
+        task: &Task<'_>,
+        demos: &Demonstrations,
+        rng: &mut dyn RngCore,
+        lengths: &[usize],
+    ) -> Result<Vec<FittedModel>> {
+        let with_rounds = |rounds| RcalParams {
+            rounds,
+            ..self.params.clone()
+        };
+        for &k in lengths {
+            with_rounds(k).check()?;
+        }
+        let Some(&longest) = lengths.iter().max() else {
+            return Ok(Vec::new());
+        };
+        let whole = self.boost(&with_rounds(longest), task, demos, rng, &mut ())?;
+        let prefixes = whole
+            .prefixes(lengths)
+            .map_err(|e| crate::Error::Other(format!("algorithm `{}`: {e}", self.name)))?;
+        Ok(prefixes
+            .into_iter()
+            .zip(lengths)
+            .map(|(ensemble, &k)| {
+                let mut parameters = self.reported.clone();
+                if let Some(p) = parameters.as_object_mut() {
+                    p.insert("rounds".into(), k.into());
+                }
+                FittedModel::new(self.name.clone(), parameters, task, Box::new(ensemble))
+            })
+            .collect())
     }
 }
 

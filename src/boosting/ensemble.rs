@@ -56,6 +56,34 @@ impl Ensemble {
         self.num_actions
     }
 
+    /// The ensemble of the first `len` terms, for each `len` of `lengths` in order (all the
+    /// terms when `len >= self.len()`): for a booster whose steps depend only on the round
+    /// index, exactly its `len`-round fit from the same random stream (a fit that stopped
+    /// early, at a stationary point, is its own prefix at every longer length).
+    ///
+    /// The weak models are copied through their serialised form, in memory, where every number
+    /// stays the `f64` it is: exact for any weak model that saves and loads exactly (the
+    /// built-ins do). The error names a term that does not serialise or deserialise (a
+    /// non-finite number inside a weak model, say).
+    pub fn prefixes(&self, lengths: &[usize]) -> Result<Vec<Ensemble>, String> {
+        let copy = |what: String| move |e: serde_json::Error| format!("copying {what}: {e}");
+        let terms: Vec<serde_json::Value> = self
+            .terms
+            .iter()
+            .enumerate()
+            .map(|(i, t)| serde_json::to_value(t).map_err(copy(format!("term {i}"))))
+            .collect::<Result<_, _>>()?;
+        lengths
+            .iter()
+            .map(|&len| {
+                let n = len.min(terms.len());
+                let copied = serde_json::from_value(serde_json::Value::Array(terms[..n].to_vec()))
+                    .map_err(copy(format!("the first {n} terms")))?;
+                Ok(Ensemble::new(self.num_actions, self.feature_dim, copied))
+            })
+            .collect()
+    }
+
     /// `q_T(s, a)` for every pair of `task` (`s * num_actions + a`), computed as a saved model
     /// computes them (bit for bit). Panics if the task's sizes differ from the ensemble's; use
     /// [`Scorer::check`] first on an ensemble of unknown origin.

@@ -339,6 +339,14 @@ pub fn run(args: ExperimentArgs, registry: &rcal::registry::Registry) -> rcal::R
                 }
             ));
         }
+        for (key, algorithms) in plan.prefix_sweeps() {
+            text.push_str(&format!(
+                "{key}: scored as prefixes of one fit ({}): {} fits for the {} runs\n",
+                algorithms.join(", "),
+                plan.total_fits(),
+                plan.total_runs()
+            ));
+        }
         let shard = if options.shard.count > 1 {
             format!(" (this is shard {})", options.shard)
         } else {

@@ -1,6 +1,8 @@
 //! The list of runs of a configuration: the algorithms with their overrides and swept values,
 //! crossed with the MDPs, the `H_E` grid and the datasets.
 
+use std::collections::{HashMap, HashSet};
+
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
@@ -53,8 +55,15 @@ pub(crate) struct Variant {
     pub series: Series,
     pub apprentice: Box<dyn Apprentice>,
     pub parameters: Value,
-    /// `(fnv(algorithm), fnv(sweep as JSON))`, the last coordinates of the fit stream.
+    /// `(fnv(algorithm), fnv(sweep as JSON))`, the last coordinates of the fit stream; the
+    /// sweep without the prefix key when the variant has a [`prefix`](Self::prefix), so that
+    /// the variants of one family draw the same stream.
     pub codes: (u64, u64),
+    /// When the apprentice scores its [`prefix_key`](Apprentice::prefix_key) as prefixes of
+    /// one fit and the key is swept: the key and this variant's length. The variants with the
+    /// same `codes` and a prefix (same algorithm, same other swept values) are one family,
+    /// fitted once per dataset.
+    pub prefix: Option<(String, usize)>,
 }
 
 /// The coordinates of one run.
@@ -323,9 +332,22 @@ impl Plan {
                     ))
                 })?;
                 let parameters = apprentice.parameters();
-                let sweep_json = serde_json::to_string(&sweep).expect("JSON serialises");
+                let prefix = apprentice
+                    .prefix_key()
+                    .filter(|k| sweep.contains_key(*k))
+                    .and_then(|k| {
+                        let length = parameters.get(k)?.as_u64()?;
+                        Some((k.to_string(), usize::try_from(length).ok()?))
+                    });
+                // The fit stream of a prefix family is keyed without the prefix length.
+                let mut keyed = sweep.clone();
+                if let Some((k, _)) = &prefix {
+                    keyed.remove(k);
+                }
+                let sweep_json = serde_json::to_string(&keyed).expect("JSON serialises");
                 variants.push(Variant {
                     codes: (fnv1a(name.as_bytes()), fnv1a(sweep_json.as_bytes())),
+                    prefix,
                     series: Series {
                         algorithm: name.clone(),
                         sweep,
@@ -372,6 +394,57 @@ impl Plan {
     /// The number of runs of the whole configuration (every shard).
     pub fn total_runs(&self) -> usize {
         self.mdps * self.horizons.len() * self.datasets * self.variants.len()
+    }
+
+    /// The number of fits of the whole configuration run at once (one shard, from an empty
+    /// folder): [`total_runs`](Self::total_runs) less the runs scored as prefixes of another
+    /// run's fit ([`prefix_sweeps`](Self::prefix_sweeps)).
+    pub fn total_fits(&self) -> usize {
+        let mut families = HashSet::new();
+        let fits = (0..self.variants.len())
+            .filter(|&i| match self.variants[i].prefix {
+                Some(_) => families.insert(self.variants[i].codes),
+                None => true,
+            })
+            .count();
+        self.mdps * self.horizons.len() * self.datasets * fits
+    }
+
+    /// The swept keys scored as prefixes of one fit ([`Apprentice::prefix_key`]: `rounds` on
+    /// the boosters), each with the algorithms that do so, in the configuration's order.
+    pub fn prefix_sweeps(&self) -> Vec<(String, Vec<String>)> {
+        let mut out: Vec<(String, Vec<String>)> = Vec::new();
+        for v in &self.variants {
+            let Some((key, _)) = &v.prefix else { continue };
+            let algorithm = &v.series.algorithm;
+            match out.iter_mut().find(|(k, _)| k == key) {
+                Some((_, algorithms)) if algorithms.contains(algorithm) => {}
+                Some((_, algorithms)) => algorithms.push(algorithm.clone()),
+                None => out.push((key.clone(), vec![algorithm.clone()])),
+            }
+        }
+        out
+    }
+
+    /// `runs` (of one MDP) as fits: the runs at the same `H_E` and dataset whose variants are
+    /// one prefix family are one fit; every other run is a fit of its own. In the order of
+    /// each fit's first run.
+    pub(crate) fn fits(&self, runs: &[RunSpec]) -> Vec<Vec<RunSpec>> {
+        let mut fits: Vec<Vec<RunSpec>> = Vec::new();
+        let mut family: HashMap<(usize, usize, usize, (u64, u64)), usize> = HashMap::new();
+        for &run in runs {
+            let v = &self.variants[run.variant];
+            if v.prefix.is_some() {
+                let key = (run.mdp, run.h_e, run.dataset, v.codes);
+                if let Some(&i) = family.get(&key) {
+                    fits[i].push(run);
+                    continue;
+                }
+                family.insert(key, fits.len());
+            }
+            fits.push(vec![run]);
+        }
+        fits
     }
 
     /// Every run, MDP-major then `H_E`, dataset, series.

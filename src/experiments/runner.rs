@@ -20,7 +20,7 @@ use crate::error::{Error, Result};
 use crate::evaluation::Evaluator;
 use crate::mdp::SparseMdp;
 use crate::mdp::Task;
-use crate::model::Apprentice;
+use crate::model::{Apprentice, FittedModel};
 use crate::params::ParamGuard;
 use crate::policy::DeterministicPolicy;
 use crate::registry;
@@ -444,22 +444,47 @@ impl Shared<'_> {
                 Ok(p) => p,
                 Err(e) => return self.fail(context(Error::Other(e.to_string()))),
             };
-        runs.par_iter().for_each(|spec| {
+        // A prefix family's runs at one dataset are one fit (the plan's `fits`).
+        self.plan.fits(runs).par_iter().for_each(|fit| {
             if self.stopped() {
                 return;
             }
-            self.observer.run_started(&self.plan.key(spec));
-            let record = self.execute(spec, &mdp, &evaluator, &expert);
-            let written = self
-                .writer
-                .lock()
-                .unwrap_or_else(|p| p.into_inner())
-                .append(&record);
-            match written {
-                Ok(()) => self.observer.run_finished(&record),
-                Err(e) => self.fail(e),
+            for spec in fit {
+                self.observer.run_started(&self.plan.key(spec));
+            }
+            let records = match fit.as_slice() {
+                [spec] => vec![self.execute(spec, &mdp, &evaluator, &expert)],
+                family => self.execute_prefixes(family, &mdp, &evaluator, &expert),
+            };
+            for record in records {
+                let written = self
+                    .writer
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner())
+                    .append(&record);
+                match written {
+                    Ok(()) => self.observer.run_finished(&record),
+                    Err(e) => return self.fail(e),
+                }
             }
         });
+    }
+
+    /// The fit stream of `spec` (the same for every run of a prefix family).
+    fn fit_stream(&self, spec: &RunSpec) -> rng::Rng {
+        let variant = &self.plan.variants[spec.variant];
+        rng::stream(
+            self.config.seed,
+            &[
+                TAG_FIT,
+                self.config.experiment.code(),
+                spec.mdp as u64,
+                spec.h_e as u64,
+                spec.dataset as u64,
+                variant.codes.0,
+                variant.codes.1,
+            ],
+        )
     }
 
     fn execute(
@@ -473,23 +498,76 @@ impl Shared<'_> {
         let variant = &self.plan.variants[spec.variant];
         let result = catch_unwind(AssertUnwindSafe(|| -> Result<f64> {
             let demos = dataset(self.config, mdp, expert, spec.mdp, spec.h_e, spec.dataset)?;
-            let mut rng = rng::stream(
-                self.config.seed,
-                &[
-                    TAG_FIT,
-                    self.config.experiment.code(),
-                    spec.mdp as u64,
-                    spec.h_e as u64,
-                    spec.dataset as u64,
-                    variant.codes.0,
-                    variant.codes.1,
-                ],
-            );
+            let mut rng = self.fit_stream(spec);
             let task = Task::new(mdp);
             let model = variant.apprentice.fit(&task, &demos, &mut rng)?;
-            let policy = model.policy(&task)?;
-            Ok(evaluator.criterion(policy.actions())?)
+            score(&model, &task, evaluator)
         }));
+        self.record(spec, result, start.elapsed().as_secs_f64())
+    }
+
+    /// The runs of one prefix family at one dataset from one fit at the longest length
+    /// ([`Apprentice::fit_prefixes`]), each prefix scored on its own. Each record's `seconds`
+    /// is its share of the data and the fit plus its own scoring. If the fit fails (or panics),
+    /// every run is done on its own instead ([`execute`](Self::execute)), so each gets exactly
+    /// the record of a separate fit (a fit that fails in round 40 still has a 30-round prefix).
+    fn execute_prefixes(
+        &self,
+        family: &[RunSpec],
+        mdp: &SparseMdp,
+        evaluator: &Evaluator<'_>,
+        expert: &DeterministicPolicy,
+    ) -> Vec<RunRecord> {
+        let start = Instant::now();
+        let lengths: Vec<usize> = family
+            .iter()
+            .map(|s| {
+                self.plan.variants[s.variant]
+                    .prefix
+                    .as_ref()
+                    .map_or(0, |p| p.1)
+            })
+            .collect();
+        let longest = (0..family.len())
+            .max_by_key(|&i| lengths[i])
+            .expect("a family has runs");
+        let spec = &family[longest];
+        let task = Task::new(mdp);
+        let fitted = catch_unwind(AssertUnwindSafe(|| -> Result<Vec<FittedModel>> {
+            let demos = dataset(self.config, mdp, expert, spec.mdp, spec.h_e, spec.dataset)?;
+            let mut rng = self.fit_stream(spec);
+            let apprentice = &self.plan.variants[spec.variant].apprentice;
+            apprentice.fit_prefixes(&task, &demos, &mut rng, &lengths)
+        }));
+        let models = match fitted {
+            Ok(Ok(models)) if models.len() == family.len() => models,
+            _ => {
+                return family
+                    .iter()
+                    .map(|s| self.execute(s, mdp, evaluator, expert))
+                    .collect();
+            }
+        };
+        let shared = start.elapsed().as_secs_f64() / family.len() as f64;
+        family
+            .iter()
+            .zip(&models)
+            .map(|(spec, model)| {
+                let start = Instant::now();
+                let result = catch_unwind(AssertUnwindSafe(|| score(model, &task, evaluator)));
+                self.record(spec, result, shared + start.elapsed().as_secs_f64())
+            })
+            .collect()
+    }
+
+    /// The record of `spec` with the outcome of its fit and scoring.
+    fn record(
+        &self,
+        spec: &RunSpec,
+        result: std::thread::Result<Result<f64>>,
+        seconds: f64,
+    ) -> RunRecord {
+        let variant = &self.plan.variants[spec.variant];
         let (t, error) = match result {
             Ok(Ok(t)) if t.is_finite() => (Some(t), None),
             Ok(Ok(t)) => (None, Some(format!("the criterion T = {t} is not finite"))),
@@ -511,11 +589,17 @@ impl Shared<'_> {
             garnet: self.plan.garnet_of(spec.mdp),
             seed: self.config.seed,
             t,
-            seconds: start.elapsed().as_secs_f64(),
+            seconds,
             sweep: variant.series.sweep.clone(),
             parameters: variant.parameters.clone(),
             error,
             config_id: self.config_id.to_string(),
         }
     }
+}
+
+/// The criterion `T` of `model`'s greedy policy.
+fn score(model: &FittedModel, task: &Task<'_>, evaluator: &Evaluator<'_>) -> Result<f64> {
+    let policy = model.policy(task)?;
+    Ok(evaluator.criterion(policy.actions())?)
 }

@@ -3,7 +3,7 @@
 //! its own by hand, with the fit stream rebuilt from the documented coordinates (keyed without
 //! the rounds value); for the built-in trees and for a user learner that draws from the stream;
 //! after a resume that finds some prefixes done; and in two shards merged. The prefix models
-//! themselves (their JSON) equal the separate fits', also when the booster stops early.
+//! themselves score as the separate fits, bit for bit, also when the booster stops early.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -11,7 +11,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rand::{Rng, RngCore};
-use rcal::algorithms::{Apprentice, Task};
+use rcal::algorithms::{Apprentice, FittedModel, Task};
 use rcal::boosting::History;
 use rcal::data::Demonstrations;
 use rcal::evaluation::Evaluator;
@@ -115,7 +115,10 @@ fn highway_sweep(overrides: Value) -> ExperimentConfig {
     c.datasets = 2;
     c.seed = SEED;
     c.overrides = overrides.as_object().unwrap().clone();
-    c.sweeps = vec![Sweep::new("rounds", ROUNDS.iter().map(|&r| json!(r)).collect())];
+    c.sweeps = vec![Sweep::new(
+        "rounds",
+        ROUNDS.iter().map(|&r| json!(r)).collect(),
+    )];
     c
 }
 
@@ -221,7 +224,15 @@ fn weak_fits(
     let apprentice = registry.build(algorithm, &overrides).unwrap();
     let mut rng = rcal::rng::stream(
         config.seed,
-        &[4, 1, 0, h_e as u64, k as u64, fnv1a(algorithm.as_bytes()), fnv1a(b"{}")],
+        &[
+            4,
+            1,
+            0,
+            h_e as u64,
+            k as u64,
+            fnv1a(algorithm.as_bytes()),
+            fnv1a(b"{}"),
+        ],
     );
     let before = FITS[counter].load(Ordering::SeqCst);
     apprentice.fit(&Task::new(&mdp), &demos, &mut rng).unwrap();
@@ -244,7 +255,8 @@ fn the_prefix_scored_sweep_equals_separate_fits_with_the_built_in_tree() {
     assert_eq!((summary.finished_runs, summary.failed_runs), (16, 0));
     let recs = records(&dir);
     assert_eq!(recs.len(), 16);
-    let differs = check_against_separate_fits(&config, 1, &highway(&config), &Registry::builtin(), &recs);
+    let differs =
+        check_against_separate_fits(&config, 1, &highway(&config), &Registry::builtin(), &recs);
     // The tree draws nothing: the stream's key does not matter to it.
     assert_eq!(differs, 0);
     // Not degenerate: the number of rounds changes T.
@@ -404,8 +416,23 @@ fn obj(v: Value) -> Map<String, Value> {
     v.as_object().unwrap().clone()
 }
 
-/// `fit_prefixes(lengths)` against `build(rounds = k).fit` for each `k`, the same stream:
-/// the saved models (JSON) are identical.
+/// `value` with every shared weak model, `{"type": "shared", "model": m}`, replaced by `m`.
+fn unshared(value: Value) -> Value {
+    match value {
+        Value::Object(mut m) => {
+            if m.len() == 2 && m.get("type") == Some(&json!("shared")) {
+                return unshared(m.remove("model").unwrap());
+            }
+            Value::Object(m.into_iter().map(|(k, v)| (k, unshared(v))).collect())
+        }
+        Value::Array(a) => Value::Array(a.into_iter().map(unshared).collect()),
+        v => v,
+    }
+}
+
+/// `fit_prefixes(lengths)` against `build(rounds = k).fit` for each `k`, the same stream: the
+/// scores are bit for bit those of the separate fit, before and after saving and loading, and
+/// the saved model is the separate fit's but for the `shared` wrapper around each weak model.
 fn prefixes_equal_separate_fits(
     registry: &Registry,
     algorithm: &str,
@@ -429,7 +456,18 @@ fn prefixes_equal_separate_fits(
             .unwrap()
             .fit(&task, &demos, &mut rcal::rng::seeded(5))
             .unwrap();
-        assert_eq!(model.to_json().unwrap(), alone.to_json().unwrap(), "k = {k}");
+        let bits = |q: Vec<f64>| q.into_iter().map(f64::to_bits).collect::<Vec<_>>();
+        let want = bits(alone.scores(&task).unwrap());
+        assert_eq!(bits(model.scores(&task).unwrap()), want, "k = {k}");
+        let saved = model.to_json().unwrap();
+        let loaded = FittedModel::from_json(&saved).unwrap();
+        assert_eq!(bits(loaded.scores(&task).unwrap()), want, "k = {k}");
+        let json = |text: &str| serde_json::from_str::<Value>(text).unwrap();
+        assert_eq!(
+            unshared(json(&saved)),
+            json(&alone.to_json().unwrap()),
+            "k = {k}"
+        );
         assert_eq!(model.parameters["rounds"], json!(k));
     }
 }
@@ -455,7 +493,12 @@ fn prefix_models_are_the_separate_fits_also_when_the_booster_stops_early() {
         .unwrap();
     let mut history = History::default();
     boosted
-        .fit_observed(&task, &demos_of(&mdp), &mut rcal::rng::seeded(5), &mut history)
+        .fit_observed(
+            &task,
+            &demos_of(&mdp),
+            &mut rcal::rng::seeded(5),
+            &mut history,
+        )
         .unwrap();
     let stop = history.stationary.expect("the fit stops early");
     assert!((1..10).contains(&stop), "{stop}");

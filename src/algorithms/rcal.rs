@@ -491,7 +491,8 @@ impl Apprentice for Rcal {
     }
 
     /// One fit at the most rounds of `lengths`, cut after each length's rounds
-    /// ([`Ensemble::prefixes`]); each model reports its own `rounds`.
+    /// ([`Ensemble::prefixes`]: the prefixes share the weak models); each model reports its own
+    /// `rounds`.
     fn fit_prefixes(
         &self,
         task: &Task<'_>,
@@ -510,10 +511,8 @@ impl Apprentice for Rcal {
             return Ok(Vec::new());
         };
         let whole = self.boost(&with_rounds(longest), task, demos, rng, &mut ())?;
-        let prefixes = whole
+        Ok(whole
             .prefixes(lengths)
-            .map_err(|e| crate::Error::Other(format!("algorithm `{}`: {e}", self.name)))?;
-        Ok(prefixes
             .into_iter()
             .zip(lengths)
             .map(|(ensemble, &k)| {

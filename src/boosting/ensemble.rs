@@ -1,7 +1,9 @@
 //! The fitted booster: a weighted sum of weak models, saved with typetag.
 
+use std::sync::Arc;
+
 use ndarray::ArrayView2;
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use crate::learners::WeakModel;
 use crate::mdp::Task;
@@ -58,28 +60,32 @@ impl Ensemble {
 
     /// The ensemble of the first `len` terms, for each `len` of `lengths` in order (all the
     /// terms when `len >= self.len()`): for a booster whose steps depend only on the round
-    /// index, exactly its `len`-round fit from the same random stream (a fit that stopped
-    /// early, at a stationary point, is its own prefix at every longer length).
+    /// index, its `len`-round fit from the same random stream (a fit that stopped early, at a
+    /// stationary point, is its own prefix at every longer length).
     ///
-    /// The weak models are copied through their serialised form, in memory, where every number
-    /// stays the `f64` it is: exact for any weak model that saves and loads exactly (the
-    /// built-ins do). The error names a term that does not serialise or deserialise (a
-    /// non-finite number inside a weak model, say).
-    pub fn prefixes(&self, lengths: &[usize]) -> Result<Vec<Ensemble>, String> {
-        let copy = |what: String| move |e: serde_json::Error| format!("copying {what}: {e}");
-        let terms: Vec<serde_json::Value> = self
+    /// The prefixes share the weak models (nothing is copied): each term is a
+    /// [`SharedModel`], which predicts, checks and scores exactly as the model it shares, so a
+    /// prefix scores bit for bit as the `len`-term ensemble does (saved, its terms are tagged
+    /// `shared` around each model).
+    pub fn prefixes(self, lengths: &[usize]) -> Vec<Ensemble> {
+        let terms: Vec<(f64, Arc<dyn WeakModel>)> = self
             .terms
-            .iter()
-            .enumerate()
-            .map(|(i, t)| serde_json::to_value(t).map_err(copy(format!("term {i}"))))
-            .collect::<Result<_, _>>()?;
+            .into_iter()
+            .map(|(step, model)| (step, Arc::from(model)))
+            .collect();
         lengths
             .iter()
             .map(|&len| {
-                let n = len.min(terms.len());
-                let copied = serde_json::from_value(serde_json::Value::Array(terms[..n].to_vec()))
-                    .map_err(copy(format!("the first {n} terms")))?;
-                Ok(Ensemble::new(self.num_actions, self.feature_dim, copied))
+                let shared = terms[..len.min(terms.len())]
+                    .iter()
+                    .map(|(step, model)| {
+                        let model: Box<dyn WeakModel> = Box::new(SharedModel {
+                            model: Arc::clone(model),
+                        });
+                        (*step, model)
+                    })
+                    .collect();
+                Ensemble::new(self.num_actions, self.feature_dim, shared)
             })
             .collect()
     }
@@ -164,5 +170,60 @@ impl Scorer for Ensemble {
                 .map_err(|e| format!("weak model {i}: {e}"))?;
         }
         Ok(())
+    }
+}
+
+/// A weak model shared by the prefixes of one ensemble ([`Ensemble::prefixes`]): it predicts
+/// and checks as `model` does (every method forwards), and saves as `{"type": "shared",
+/// "model": ...}`.
+#[derive(Debug, Clone)]
+pub struct SharedModel {
+    /// The shared model.
+    pub model: Arc<dyn WeakModel>,
+}
+
+impl Serialize for SharedModel {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        #[derive(Serialize)]
+        struct Saved<'a> {
+            model: &'a dyn WeakModel,
+        }
+        Saved {
+            model: &*self.model,
+        }
+        .serialize(serializer)
+    }
+}
+
+impl<'de> Deserialize<'de> for SharedModel {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Saved {
+            model: Box<dyn WeakModel>,
+        }
+        let saved = Saved::deserialize(deserializer)?;
+        Ok(SharedModel {
+            model: Arc::from(saved.model),
+        })
+    }
+}
+
+#[typetag::serde(name = "shared")]
+impl WeakModel for SharedModel {
+    fn predict(&self, features: &[f64], action: usize) -> f64 {
+        self.model.predict(features, action)
+    }
+
+    fn predict_actions(&self, features: &[f64], out: &mut [f64]) {
+        self.model.predict_actions(features, out)
+    }
+
+    fn predict_rows(&self, features: ArrayView2<'_, f64>, out: &mut [f64]) {
+        self.model.predict_rows(features, out)
+    }
+
+    fn check(&self, num_actions: usize, feature_dim: usize) -> Result<(), String> {
+        self.model.check(num_actions, feature_dim)
     }
 }

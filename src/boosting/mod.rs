@@ -71,7 +71,7 @@ mod objective;
 mod regularizer;
 mod steps;
 
-pub use ensemble::Ensemble;
+pub use ensemble::{Ensemble, SharedModel};
 pub use margin::{Margin, UnitMargin, ZeroMargin};
 pub use objective::{
     CANCELLATION_TOLERANCE, DataPoints, Objective, PointMasses, PointScores, RegularizerContext,

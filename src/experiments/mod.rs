@@ -32,9 +32,10 @@
 //!
 //! `family` is 0 on the Highway, 1 on Garnets and 2 on `mdp`, `g = 0` on the Highway and `mdp`,
 //! `k` the dataset, `experiment` 0 to 4 in the order of the table above, `fnv` the 64-bit FNV-1a
-//! hash of the algorithm's name and of the swept values as JSON. So the datasets at one `(g, H_E, k)` are the
-//! same for every algorithm and every swept value (algorithms are compared on identical data), and
-//! the `-random` experiments add their random trajectories to the very `D_E` of the plain ones.
+//! hash of the algorithm's name and of the swept values as JSON (less a prefix key: see "Prefix
+//! sweeps" below). So the datasets at one `(g, H_E, k)` are the same for every algorithm and every
+//! swept value (algorithms are compared on identical data), and the `-random` experiments add
+//! their random trajectories to the very `D_E` of the plain ones.
 //! [`dataset`] rebuilds the demonstrations of any run.
 //!
 //! ## Parameters, overrides and sweeps
@@ -55,6 +56,18 @@
 //! So `lambda` applies to RCAL only (fixed in boosted classification), `rounds` to RCAL and
 //! boosted classification, a tree parameter to every algorithm built on trees.
 //! [`Plan::applies`] lists which algorithms each key reached and which fix it.
+//!
+//! ## Prefix sweeps: rounds are free
+//! An algorithm whose [`prefix_key`](crate::model::Apprentice::prefix_key) is swept (`rounds`
+//! on RCAL and boosted classification: the first `k` rounds of a `T`-round fit are the `k`-round
+//! fit) is fitted once per dataset, at the largest value among the runs to do, and every
+//! prefix is scored from that fit ([`fit_prefixes`](crate::model::Apprentice::fit_prefixes)):
+//! `--sweep rounds=1,2,5,10,20,30,50,100` costs one 100-round fit per dataset. Its fit stream
+//! is keyed without the prefix value, so the `k`-round run is bit for bit the `k`-round fit on
+//! its own, also with a weak learner that draws from the stream; the records are those of
+//! separate fits, one per run, and a resumed or sharded run groups only the runs it does (its
+//! `seconds` are its share of the fit plus its own scoring). If the one fit fails, each run is
+//! fitted on its own. [`Plan::total_fits`] counts the fits, [`Plan::prefix_sweeps`] the keys.
 //!
 //! ## Outputs (the contract of protocol.md)
 //! In the output folder ([`RunOptions::out`]):

@@ -36,12 +36,14 @@ static FITS: [AtomicUsize; 4] = [const { AtomicUsize::new(0) }; 4];
 
 /// A randomised weak learner: the classification tree (`min_samples_split = 2`) on the rows
 /// with each weight scaled by a uniform factor in `[1 - spread, 1 + spread]` drawn from the
-/// run's stream. Counts its fits in `FITS[counter]`.
+/// run's stream. Counts its fits in `FITS[counter]`. With `fail_below > 0`, fails when a
+/// uniform draw is below it (so a fit fails in some round, the earlier prefixes do not).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 struct Jittered {
     spread: f64,
     counter: usize,
+    fail_below: f64,
 }
 
 impl Default for Jittered {
@@ -49,6 +51,7 @@ impl Default for Jittered {
         Jittered {
             spread: 0.9,
             counter: 0,
+            fail_below: 0.0,
         }
     }
 }
@@ -62,6 +65,9 @@ impl WeakLearner for Jittered {
 
     fn fit(&self, rows: &Rows<'_>, rng: &mut dyn RngCore) -> Result<Self::Model, LearnerError> {
         FITS[self.counter].fetch_add(1, Ordering::SeqCst);
+        if self.fail_below > 0.0 && rng.random::<f64>() < self.fail_below {
+            return Err(LearnerError::Empty);
+        }
         let weights: Vec<f64> = rows
             .weights
             .iter()
@@ -296,6 +302,64 @@ fn a_randomised_learner_sees_the_same_stream_in_a_prefix_as_in_its_own_fit() {
     let differs = check_against_separate_fits(&config, 1, &highway(&config), &registry, &recs);
     // The learner's draws change T: keyed with the rounds value, separate fits would differ.
     assert!(differs > 0, "the randomised learner must matter");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn when_the_one_fit_fails_each_prefix_is_fitted_on_its_own() {
+    let registry = registry();
+    let config = highway_sweep(json!({"learner": "jittered", "fail_below": 0.1}));
+    let dir = scratch("failing");
+    let summary = Experiment::new(config.clone())
+        .with_registry(&registry)
+        .run(&options(&dir), &())
+        .unwrap();
+    let mdp = highway(&config);
+    let task = Task::new(&mdp);
+    let evaluator = Evaluator::new(&mdp).unwrap();
+    let expert =
+        DeterministicPolicy::new(evaluator.expert().policy.clone(), mdp.num_actions()).unwrap();
+    let recs = records(&dir);
+    assert_eq!(recs.len(), 16);
+    // By hand: each k-round fit on its own (the stream without the rounds value).
+    let mut outcome = BTreeMap::new();
+    for r in &recs {
+        let demos = dataset(&config, &mdp, &expert, 0, r.h_e, r.dataset).unwrap();
+        let mut overrides = config.overrides.clone();
+        overrides.extend(r.sweep.clone());
+        let apprentice = registry.build(&r.algorithm, &overrides).unwrap();
+        let mut rng = rcal::rng::stream(
+            SEED,
+            &[
+                4,
+                1,
+                0,
+                20,
+                r.dataset as u64,
+                fnv1a(r.algorithm.as_bytes()),
+                fnv1a(b"{}"),
+            ],
+        );
+        let t = apprentice.fit(&task, &demos, &mut rng).map(|m| {
+            evaluator
+                .criterion(m.policy(&task).unwrap().actions())
+                .unwrap()
+        });
+        match &t {
+            Ok(t) => assert_eq!(r.t.map(f64::to_bits), Some(t.to_bits()), "{r:?}"),
+            Err(e) => {
+                assert_eq!(r.t, None, "{r:?}");
+                assert_eq!(r.error.as_deref(), Some(e.to_string().as_str()));
+            }
+        }
+        outcome
+            .entry((r.algorithm.clone(), r.dataset))
+            .or_insert_with(BTreeSet::new)
+            .insert(t.is_ok());
+    }
+    // Some family has a prefix that succeeds and a longer one that fails: its one fit failed.
+    assert!(outcome.values().any(|o| o.len() == 2), "{outcome:?}");
+    assert!(summary.failed_runs > 0 && summary.finished_runs > summary.failed_runs);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -41,10 +41,10 @@ pub trait Apprentice: Send + Sync + Debug {
     /// ([`fit_prefixes`](Apprentice::fit_prefixes)); `None` (the default) otherwise.
     ///
     /// Naming a key is a promise: the apprentice with the key set to `k` fits, from a given
-    /// random stream, bit for bit the `k`-th model [`fit_prefixes`](Apprentice::fit_prefixes)
-    /// gives from the same stream (a booster's first `k` rounds draw what its `k`-round fit
-    /// draws). The experiments then key the fit stream without the key's value and score a
-    /// sweep of it from one fit per dataset.
+    /// random stream, a model that scores bit for bit as the model of length `k` that
+    /// [`fit_prefixes`](Apprentice::fit_prefixes) gives from the same stream (a booster's first
+    /// `k` rounds draw what its `k`-round fit draws). The experiments then key the fit stream
+    /// without the key's value and score a sweep of it from one fit per dataset.
     fn prefix_key(&self) -> Option<&str> {
         None
     }

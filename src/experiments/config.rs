@@ -1,6 +1,7 @@
 //! The configuration of an experiment: which protocol, how many of everything, which algorithms
 //! with which parameters, which sweeps, and the seed.
 
+use std::collections::BTreeMap;
 use std::fmt;
 use std::str::FromStr;
 
@@ -297,7 +298,7 @@ impl fmt::Display for Shard {
 /// | `garnet` | `GarnetParams::default()` (all drawn) | the same |
 /// | `seed` | 0 | 0 |
 ///
-/// `overrides` and `sweeps` start empty.
+/// `overrides`, `sweeps` and `algorithm_overrides` start empty, `validation` is `false`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ExperimentConfig {
@@ -335,6 +336,23 @@ pub struct ExperimentConfig {
     /// unchanged).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mdp: Option<MdpSource>,
+    /// `true` for the validation datasets of [`Tune`](super::Tune): every data stream's key gets
+    /// the coordinate [`VALIDATION`](super::VALIDATION) appended (see [`dataset_streams`](super::dataset_streams)),
+    /// so the datasets are disjoint from the test datasets (`false`) on the same MDPs (the Garnet
+    /// draws do not change). Default `false`, and then not written, so the ids of the test
+    /// configurations are unchanged.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub validation: bool,
+    /// Parameter overrides of one algorithm each (its name to its parameters), applied after
+    /// `overrides` to that algorithm only: the settings [`Tune`](super::Tune) chose. Every name
+    /// must be among `algorithms`, and a key may not also be in `overrides` or swept. Default
+    /// empty, and then not written.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub algorithm_overrides: BTreeMap<String, Map<String, Value>>,
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
 }
 
 impl ExperimentConfig {
@@ -371,6 +389,8 @@ impl ExperimentConfig {
             gamma: 0.99,
             garnet: GarnetParams::default(),
             mdp: None,
+            validation: false,
+            algorithm_overrides: BTreeMap::new(),
         }
     }
 
@@ -503,6 +523,24 @@ impl ParamGuard for ExperimentConfig {
                 ..self.garnet.clone()
             }
             .check()?;
+        }
+        for (name, own) in &self.algorithm_overrides {
+            if !self.algorithms.contains(name) {
+                return Err(ParamError::new(
+                    "algorithm_overrides",
+                    name,
+                    "is not among the algorithms",
+                ));
+            }
+            for (key, value) in own {
+                if self.overrides.contains_key(key) || self.sweeps.iter().any(|s| &s.key == key) {
+                    return Err(ParamError::new(
+                        format!("{name} {key}"),
+                        value,
+                        "is also set for every algorithm or swept: drop one",
+                    ));
+                }
+            }
         }
         for (i, s) in self.sweeps.iter().enumerate() {
             if s.values.is_empty() {

@@ -19,6 +19,50 @@ pub(crate) const TAG_EXPERT: u64 = 2;
 pub(crate) const TAG_RANDOM: u64 = 3;
 /// Stream tag of an algorithm's own stream.
 pub(crate) const TAG_FIT: u64 = 4;
+/// The coordinate appended to the key of every data stream (expert and random-policy
+/// trajectories) of a validation configuration ([`ExperimentConfig::validation`]): the test
+/// datasets' keys have 5 coordinates, the validation datasets' 6, so no key is shared.
+pub const VALIDATION: u64 = 1;
+
+/// The random-stream keys (the coordinates given to [`rng::stream`](crate::rng::stream) with the
+/// configuration's seed) of the demonstrations of run `(garnet, h_e, dataset)` of `config`: what
+/// [`dataset`] draws from.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct DatasetStreams {
+    /// The expert trajectories `D_E`: `[2, family, garnet, h_e, dataset]`, plus
+    /// [`VALIDATION`] on a validation configuration.
+    pub expert: Vec<u64>,
+    /// The random-policy trajectories, when `D_P` adds them: `[3, family, garnet, h_e, dataset]`,
+    /// plus [`VALIDATION`] on a validation configuration.
+    pub random: Option<Vec<u64>>,
+}
+
+/// The stream keys of the demonstrations of run `(garnet, h_e, dataset)` of `config` (`garnet` is
+/// 0 on the Highway and `mdp`).
+pub fn dataset_streams(
+    config: &ExperimentConfig,
+    garnet: usize,
+    h_e: usize,
+    dataset: usize,
+) -> DatasetStreams {
+    let key = |tag: u64| {
+        let mut k = vec![
+            tag,
+            config.experiment.family(),
+            garnet as u64,
+            h_e as u64,
+            dataset as u64,
+        ];
+        if config.validation {
+            k.push(VALIDATION);
+        }
+        k
+    };
+    DatasetStreams {
+        expert: key(TAG_EXPERT),
+        random: config.adds_random().then(|| key(TAG_RANDOM)),
+    }
+}
 
 /// Where an experiment's MDPs come from: MDP `index` (`0..num_mdps`) under the experiment's
 /// `seed`, a pure function of both.
@@ -195,7 +239,8 @@ impl Environment for StandardEnvironment {
 /// `[2, family, garnet, h_e, dataset]`; on the `-random` experiments, `D_P` adds
 /// `random_trajectories` uniform-policy trajectories of length `random_length` (ids from `K_E`),
 /// from the stream `[3, family, garnet, h_e, dataset]`. `garnet` is 0 on the Highway (and on
-/// `mdp`, which adds random trajectories when `random_trajectories` is not 0).
+/// `mdp`, which adds random trajectories when `random_trajectories` is not 0). A validation
+/// configuration appends [`VALIDATION`] to both keys ([`dataset_streams`]).
 pub fn dataset(
     config: &ExperimentConfig,
     mdp: &SparseMdp,
@@ -211,13 +256,12 @@ pub fn dataset(
             mdp.num_states()
         )));
     }
-    let family = config.experiment.family();
-    let coords = [family, garnet as u64, h_e as u64, dataset as u64];
-    let mut rng = rng::stream(config.seed, &[&[TAG_EXPERT][..], &coords].concat());
+    let streams = dataset_streams(config, garnet, h_e, dataset);
+    let mut rng = rng::stream(config.seed, &streams.expert);
     let expert_data =
         sample_trajectories(mdp, expert, config.expert_trajectories, h_e, 0, &mut rng);
-    let extra = if config.adds_random() {
-        let mut rng = rng::stream(config.seed, &[&[TAG_RANDOM][..], &coords].concat());
+    let extra = if let Some(key) = &streams.random {
+        let mut rng = rng::stream(config.seed, key);
         let uniform = UniformPolicy {
             num_actions: mdp.num_actions(),
         };

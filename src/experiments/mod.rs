@@ -35,7 +35,12 @@
 //! hash of the algorithm's name and of the swept values as JSON. So the datasets at one `(g, H_E, k)` are the
 //! same for every algorithm and every swept value (algorithms are compared on identical data), and
 //! the `-random` experiments add their random trajectories to the very `D_E` of the plain ones.
-//! [`dataset`] rebuilds the demonstrations of any run.
+//! [`dataset`] rebuilds the demonstrations of any run, [`dataset_streams`] gives its keys.
+//!
+//! The validation datasets of [`Tune`] ([`ExperimentConfig::validation`]) append the coordinate
+//! [`VALIDATION`] to the keys of the expert and random-policy trajectories (`[2, family, g, H_E,
+//! k, 1]`, `[3, family, g, H_E, k, 1]`): disjoint from the test datasets, on the same MDPs (the
+//! Garnet stream `[1, g]` is the same).
 //!
 //! ## Parameters, overrides and sweeps
 //! Each algorithm is made by [`build`](crate::registry::build)`(name, overrides)`.
@@ -70,6 +75,9 @@
 //!   and the plots `mean_t`, `std_vs_mean` (and `sweep` when there are sweeps), each as `.svg` and
 //!   `.png` ([`plot`]).
 //!
+//! [`Tune`] (`rcal tune`) gives each algorithm its best point of a grid, chosen on validation
+//! datasets of their own, then runs the test protocol at the chosen points (module [`tune`]).
+//!
 //! [`summarize`] merges the folders of several shards ([`Shard`]) into one summary, and lists
 //! the runs no folder holds ([`Summary::missing`]). On a Slurm cluster the shards are the tasks of
 //! a job array: [`shard_from_slurm`] reads a task's shard from its environment (`--shard auto`),
@@ -93,18 +101,27 @@ mod records;
 mod runner;
 mod slurm;
 mod summary;
+pub mod tune;
 
 pub use config::{
     DEFAULT_ALGORITHMS, ExperimentConfig, ExperimentKind, GARNET_HORIZONS, HIGHWAY_HORIZONS,
     Preset, Shard, Sweep, parse_assignment, parse_value,
 };
-pub use environment::{Environment, MdpSource, StandardEnvironment, dataset};
+pub use environment::{
+    DatasetStreams, Environment, MdpSource, StandardEnvironment, VALIDATION, dataset,
+    dataset_streams,
+};
 pub use paired::{Paired, PairedRow};
 pub use plan::{Applicability, Builder, Plan, RunKey, Series};
 pub use records::RunRecord;
 pub use runner::{Experiment, Observer, PlanInfo, RunOptions, run};
 pub use slurm::{cpus_from_slurm, shard_from_slurm};
 pub use summary::{Manifest, Summary, SummaryRow, summarize};
+pub use tune::{
+    AlgorithmGrid, Choice, Chosen, DEFAULT_VALIDATION_DATASETS, GridPoint, Phase, Tune,
+    TuneConfig, TuneObserver, TuneOptions, TuneOutcome, choose, default_grid, grid_means,
+    read_chosen,
+};
 
 /// An invalid experiment, or output files that cannot be used.
 #[derive(Debug, thiserror::Error)]

@@ -290,6 +290,10 @@ impl Plan {
                 .filter(|(k, _)| has(k))
                 .map(|(k, v)| (k.clone(), v.clone()))
                 .collect();
+            // This algorithm's own settings (what `rcal tune` chose).
+            if let Some(own) = config.algorithm_overrides.get(name) {
+                base.extend(own.iter().map(|(k, v)| (k.clone(), v.clone())));
+            }
             // The protocol's feature choice (algorithms.md): one-hot on the Highway (what
             // `auto` picks for its 3,645 pairs), Gaussian ALD features on every Garnet, small
             // or large, unless the caller sets or sweeps `features` itself.

@@ -19,13 +19,42 @@ use serde_json::Value;
 /// `rcal experiment` arguments.
 #[derive(Debug, Args)]
 pub struct ExperimentArgs {
+    /// The protocol (shared with `rcal tune`).
+    #[command(flatten)]
+    pub(super) protocol: ProtocolArgs,
+    /// Sweep a parameter, KEY=V1,V2,... (repeatable: a grid), e.g. lambda=0,0.01,0.1,1 or
+    /// max_depth=1,2,3,null. It applies to the algorithms that have the parameter; the others
+    /// run once, as reference lines.
+    #[arg(long, value_name = "KEY=VALUES")]
+    sweep: Vec<String>,
+    /// Output folder [results/EXPERIMENT-PRESET, plus -KEY for sweeps]. A folder holds one
+    /// configuration; rerunning the same command resumes it.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Worker threads [SLURM_CPUS_PER_TASK in a Slurm job, else all cores].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Run only shard I of N (I/N, 1-based); merge the shards' folders with `rcal summarize`.
+    /// `auto`: in a Slurm array job `sbatch --array=1-N`, the task's shard (I from
+    /// SLURM_ARRAY_TASK_ID, N from SLURM_ARRAY_TASK_COUNT); `auto/N` to rerun some shards of N
+    /// (`sbatch --array=3,5`).
+    #[arg(long, value_parser = parse_shard)]
+    shard: Option<ShardArg>,
+    /// Print the plan (series, runs, what each parameter applies to) and stop.
+    #[arg(long)]
+    dry_run: bool,
+}
+
+/// The protocol's options, shared by `rcal experiment` and `rcal tune`.
+#[derive(Debug, Args)]
+pub(super) struct ProtocolArgs {
     /// The experiment: highway, highway-random, garnet, garnet-random, or mdp (the protocol on
     /// the MDP file given by --mdp).
     #[arg(value_parser = parse_kind)]
-    experiment: ExperimentKind,
+    pub(super) experiment: ExperimentKind,
     /// quick (a first look, well under a minute) or paper (the full protocol).
     #[arg(long, default_value = "quick", value_parser = parse_preset)]
-    preset: Preset,
+    pub(super) preset: Preset,
     /// Datasets per H_E (and per Garnet) [quick: 10 on the Highway, 5 on Garnets; paper: 100].
     #[arg(long)]
     datasets: Option<usize>,
@@ -48,11 +77,6 @@ pub struct ExperimentArgs {
     /// Set any algorithm parameter, KEY=VALUE (repeatable), on every algorithm that has it.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
-    /// Sweep a parameter, KEY=V1,V2,... (repeatable: a grid), e.g. lambda=0,0.01,0.1,1 or
-    /// max_depth=1,2,3,null. It applies to the algorithms that have the parameter; the others
-    /// run once, as reference lines.
-    #[arg(long, value_name = "KEY=VALUES")]
-    sweep: Vec<String>,
     /// The discount factor of the MDPs [0.99].
     #[arg(long, allow_negative_numbers = true)]
     gamma: Option<f64>,
@@ -71,7 +95,7 @@ pub struct ExperimentArgs {
     /// the learners see its `state_features`. Its content hash is part of the configuration, so a
     /// changed file is refused when resuming.
     #[arg(long, value_name = "FILE.json")]
-    mdp: Option<PathBuf>,
+    pub(super) mdp: Option<PathBuf>,
     /// Uniform-policy trajectories added to D_P (mdp and the -random experiments) [mdp: 0,
     /// -random: 100].
     #[arg(long, value_name = "N")]
@@ -79,22 +103,6 @@ pub struct ExperimentArgs {
     /// Their length [10].
     #[arg(long, value_name = "L")]
     random_length: Option<usize>,
-    /// Output folder [results/EXPERIMENT-PRESET, plus -KEY for sweeps]. A folder holds one
-    /// configuration; rerunning the same command resumes it.
-    #[arg(long)]
-    out: Option<PathBuf>,
-    /// Worker threads [SLURM_CPUS_PER_TASK in a Slurm job, else all cores].
-    #[arg(long)]
-    threads: Option<usize>,
-    /// Run only shard I of N (I/N, 1-based); merge the shards' folders with `rcal summarize`.
-    /// `auto`: in a Slurm array job `sbatch --array=1-N`, the task's shard (I from
-    /// SLURM_ARRAY_TASK_ID, N from SLURM_ARRAY_TASK_COUNT); `auto/N` to rerun some shards of N
-    /// (`sbatch --array=3,5`).
-    #[arg(long, value_parser = parse_shard)]
-    shard: Option<ShardArg>,
-    /// Print the plan (series, runs, what each parameter applies to) and stop.
-    #[arg(long)]
-    dry_run: bool,
 }
 
 /// `rcal summarize` arguments.
@@ -115,7 +123,7 @@ pub struct SummarizeArgs {
 
 /// `--shard`: a given shard, or the Slurm array task's.
 #[derive(Debug, Clone, Copy)]
-enum ShardArg {
+pub(super) enum ShardArg {
     Given(Shard),
     /// `auto` (`None`) or `auto/N`.
     Slurm(Option<usize>),
@@ -129,7 +137,7 @@ fn parse_preset(s: &str) -> Result<Preset, String> {
     s.parse()
         .map_err(|e: experiments::ExperimentError| e.to_string())
 }
-fn parse_shard(s: &str) -> Result<ShardArg, String> {
+pub(super) fn parse_shard(s: &str) -> Result<ShardArg, String> {
     if s == "auto" {
         return Ok(ShardArg::Slurm(None));
     }
@@ -150,12 +158,12 @@ fn slurm_env(name: &str) -> Option<String> {
     std::env::var(name).ok()
 }
 
-fn invalid(message: String) -> rcal::Error {
+pub(super) fn invalid(message: String) -> rcal::Error {
     experiments::ExperimentError::Invalid(message).into()
 }
 
 /// The mdp experiment's MDP, read from `--mdp` (`None` on the other experiments).
-fn user_mdp(args: &ExperimentArgs) -> rcal::Result<Option<SparseMdp>> {
+pub(super) fn user_mdp(args: &ProtocolArgs) -> rcal::Result<Option<SparseMdp>> {
     match (&args.mdp, args.experiment) {
         (Some(path), ExperimentKind::Mdp) => Ok(Some(rcal::mdp::format::load(path)?)),
         (None, ExperimentKind::Mdp) => Err(invalid(
@@ -173,6 +181,69 @@ fn configure(
     args: &ExperimentArgs,
     mdp: Option<&SparseMdp>,
 ) -> rcal::Result<(ExperimentConfig, RunOptions)> {
+    let mut config = protocol_config(&args.protocol, mdp)?;
+    for s in &args.sweep {
+        config.sweeps.push(s.parse::<Sweep>()?);
+    }
+    let out = args.out.clone().unwrap_or_else(|| {
+        let mut name = default_name(&args.protocol);
+        for s in &config.sweeps {
+            name.push('-');
+            name.push_str(&s.key);
+        }
+        PathBuf::from("results").join(name)
+    });
+    let shard = resolve_shard(args.shard)?;
+    let options = RunOptions {
+        out,
+        threads: resolve_threads(args.threads)?,
+        shard,
+    };
+    Ok((config, options))
+}
+
+/// `EXPERIMENT-PRESET`, or `mdp-FILE-PRESET` (one folder per MDP file).
+pub(super) fn default_name(args: &ProtocolArgs) -> String {
+    match args.mdp.as_ref().and_then(|p| p.file_stem()) {
+        Some(stem) => format!(
+            "{}-{}-{}",
+            args.experiment,
+            stem.to_string_lossy(),
+            args.preset.name()
+        ),
+        None => format!("{}-{}", args.experiment, args.preset.name()),
+    }
+}
+
+/// The shard `--shard` gives (every run without it).
+pub(super) fn resolve_shard(shard: Option<ShardArg>) -> rcal::Result<Shard> {
+    Ok(match shard {
+        None => Shard::ALL,
+        Some(ShardArg::Given(s)) => s,
+        Some(ShardArg::Slurm(count)) => experiments::shard_from_slurm(&slurm_env, count)?,
+    })
+}
+
+/// The threads `--threads` gives (else the Slurm job's CPUs, else `None`: all cores), checked.
+pub(super) fn resolve_threads(threads: Option<usize>) -> rcal::Result<Option<usize>> {
+    let threads = match threads {
+        Some(t) => Some(t),
+        None => experiments::cpus_from_slurm(&slurm_env)?,
+    };
+    if threads == Some(0) {
+        return Err(invalid("--threads must be at least 1".into()));
+    }
+    if let Some(t) = threads {
+        rcal::limits::at_most("--threads", t, rcal::limits::MAX_THREADS, "threads")?;
+    }
+    Ok(threads)
+}
+
+/// The experiment configuration of the protocol's options, without sweeps.
+pub(super) fn protocol_config(
+    args: &ProtocolArgs,
+    mdp: Option<&SparseMdp>,
+) -> rcal::Result<ExperimentConfig> {
     let mut config = match (mdp, &args.mdp) {
         (Some(m), Some(path)) => {
             let mut c = ExperimentConfig::for_mdp(m, args.preset);
@@ -266,53 +337,13 @@ fn configure(
         let (k, v) = experiments::parse_assignment(s, "--set")?;
         set(k, experiments::parse_value(v, s)?, "--set")?;
     }
-    for s in &args.sweep {
-        config.sweeps.push(s.parse::<Sweep>()?);
-    }
-    let out = args.out.clone().unwrap_or_else(|| {
-        let mut name = format!("{}-{}", args.experiment, args.preset.name());
-        // mdp-FILE-quick: one folder per MDP file.
-        if let Some(stem) = args.mdp.as_ref().and_then(|p| p.file_stem()) {
-            name = format!(
-                "{}-{}-{}",
-                args.experiment,
-                stem.to_string_lossy(),
-                args.preset.name()
-            );
-        }
-        for s in &config.sweeps {
-            name.push('-');
-            name.push_str(&s.key);
-        }
-        PathBuf::from("results").join(name)
-    });
-    let shard = match args.shard {
-        None => Shard::ALL,
-        Some(ShardArg::Given(s)) => s,
-        Some(ShardArg::Slurm(count)) => experiments::shard_from_slurm(&slurm_env, count)?,
-    };
-    let threads = match args.threads {
-        Some(t) => Some(t),
-        None => experiments::cpus_from_slurm(&slurm_env)?,
-    };
-    let options = RunOptions {
-        out,
-        threads,
-        shard,
-    };
-    Ok((config, options))
+    Ok(config)
 }
 
 /// Run `rcal experiment`.
 pub fn run(args: ExperimentArgs, registry: &rcal::registry::Registry) -> rcal::Result<()> {
-    let mdp = user_mdp(&args)?;
+    let mdp = user_mdp(&args.protocol)?;
     let (config, options) = configure(&args, mdp.as_ref())?;
-    if options.threads == Some(0) {
-        return Err(invalid("--threads must be at least 1".into()));
-    }
-    if let Some(t) = options.threads {
-        rcal::limits::at_most("--threads", t, rcal::limits::MAX_THREADS, "threads")?;
-    }
     // The mdp experiment on the file's MDP, its expert checked (the criterion must be defined).
     let experiment = match mdp {
         Some(m) => experiments::Experiment::on_mdp(config.clone(), m)?,

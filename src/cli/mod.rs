@@ -34,6 +34,7 @@ mod experiment;
 mod fit;
 mod mdp;
 pub mod select;
+mod tune;
 
 /// rcal: learning from demonstrations with reward-regularized classification (RCAL).
 #[derive(Debug, Parser)]
@@ -52,6 +53,10 @@ enum Command {
     /// --mdp FILE.json`), or a sweep: parallel, resumable, shardable; writes
     /// runs.jsonl, summary.json, the table and the plots.
     Experiment(Box<experiment::ExperimentArgs>),
+    /// Tune every algorithm on validation datasets of its own (a grid per algorithm: --grid
+    /// KEY=V1,V2,...), write the choice to chosen.json, then run the experiment at the chosen
+    /// settings: resumable, shardable.
+    Tune(Box<tune::TuneArgs>),
     /// Merge the runs of experiment folders (the shards of one configuration) into one summary,
     /// table and plots.
     Summarize(experiment::SummarizeArgs),
@@ -73,6 +78,7 @@ pub fn main(registry: Registry) -> ExitCode {
     let result = match cli.command {
         Command::Mdp(c) => mdp::run(c),
         Command::Experiment(a) => experiment::run(*a, &registry),
+        Command::Tune(a) => tune::run(*a, &registry),
         Command::Summarize(a) => experiment::summarize(a),
         Command::Env(c) => env::run(c),
         Command::Demos(a) => demos::run(a),

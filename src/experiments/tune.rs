@@ -33,9 +33,9 @@
 //! `shards/I-of-N/` (`shards/I-of-N/validation/ALGO/` before `chosen.json` exists,
 //! `shards/I-of-N/test/` after) and stops. The next run without a shard merges every shard's runs
 //! into the main folders (the runs are copied into their `runs.jsonl`), runs whatever is
-//! missing, and goes on: the choice, then the test phase (or, with
-//! [`TuneOptions::validation_only`], stops after the choice, so the test phase can be sharded in
-//! turn).
+//! missing, and goes on: the choice, then the test phase (or, with [`TuneOptions::phase`]
+//! `Validation`, stops after the choice, so the test phase can be sharded in turn). A shard's
+//! phase is [`TuneOptions::phase`], or by default the test phase once `chosen.json` exists.
 
 use std::collections::BTreeMap;
 use std::collections::HashSet;
@@ -300,11 +300,14 @@ pub struct TuneOptions {
     pub out: PathBuf,
     /// Worker threads (as [`RunOptions::threads`]).
     pub threads: Option<usize>,
-    /// The share of the current phase's runs to do (see the [module docs](self)). Default
-    /// [`Shard::ALL`]: every phase, merging the shards' runs first.
+    /// The share of the runs of [`phase`](Self::phase) to do (see the [module docs](self)).
+    /// Default [`Shard::ALL`]: every phase, merging the shards' runs first.
     pub shard: Shard,
-    /// Stop once `chosen.json` is written (to shard the test phase next). Default `false`.
-    pub validation_only: bool,
+    /// With a shard: the phase it belongs to (`None`: the test phase once `chosen.json` exists,
+    /// else the validation phase; `Test` refuses to start before `chosen.json` exists). Without a
+    /// shard: `Validation` stops once `chosen.json` is written (so the test phase can be sharded
+    /// next), `None` or `Test` goes on to the end. Default `None`.
+    pub phase: Option<Phase>,
 }
 
 impl TuneOptions {
@@ -314,7 +317,7 @@ impl TuneOptions {
             out: out.into(),
             threads: None,
             shard: Shard::ALL,
-            validation_only: false,
+            phase: None,
         }
     }
 }
@@ -328,7 +331,7 @@ pub enum TuneOutcome {
     ValidationShard(Vec<Summary>),
     /// A shard of the test phase ran: the summary of its runs.
     TestShard(Summary),
-    /// The choice is made ([`TuneOptions::validation_only`]).
+    /// The choice is made (the validation phase only, [`TuneOptions::phase`]).
     Chosen(Chosen),
     /// Everything is done: the choice and the test summary.
     Done {
@@ -527,7 +530,17 @@ impl<'a> Tune<'a> {
             let shard_dir = out
                 .join("shards")
                 .join(format!("{}-of-{}", options.shard.index, options.shard.count));
-            if chosen_path.exists() {
+            let test = match options.phase {
+                Some(Phase::Test) if !chosen_path.exists() => {
+                    return Err(invalid(format!(
+                        "{}: the test phase needs chosen.json: finish the validation phase first (its shards, then a run without --shard that merges them and chooses)",
+                        out.display()
+                    )));
+                }
+                Some(p) => p == Phase::Test,
+                None => chosen_path.exists(),
+            };
+            if test {
                 let chosen = read_chosen(&chosen_path)?;
                 observer.phase_started(Phase::Test, &grids, options.shard);
                 let config = self.test_config(&chosen);
@@ -581,7 +594,7 @@ impl<'a> Tune<'a> {
         }
         write_json(&chosen_path, &chosen)?;
         observer.chosen(&chosen);
-        if options.validation_only {
+        if options.phase == Some(Phase::Validation) {
             return Ok(TuneOutcome::Chosen(chosen));
         }
         observer.phase_started(Phase::Test, &grids, Shard::ALL);

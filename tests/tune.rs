@@ -11,8 +11,8 @@ use rcal::data::Transition;
 use rcal::evaluation::Evaluator;
 use rcal::experiments::{
     self, Chosen, Environment, ExperimentConfig, ExperimentKind, Phase, Preset, RunKey, Shard,
-    StandardEnvironment, Sweep, Tune, TuneConfig, TuneObserver, TuneOptions, TuneOutcome,
-    dataset, dataset_streams,
+    StandardEnvironment, Sweep, Tune, TuneConfig, TuneObserver, TuneOptions, TuneOutcome, dataset,
+    dataset_streams,
 };
 use rcal::policy::DeterministicPolicy;
 use serde_json::{Value, json};
@@ -130,7 +130,10 @@ fn validation_datasets_differ_from_the_test_datasets_on_the_same_mdps() {
             assert_eq!(ours.len(), validation.expert_trajectories);
             for t in ours {
                 assert_eq!(t.len(), h_e);
-                assert!(!seen.contains(&t), "H_E {h_e}, dataset {k}: a test trajectory");
+                assert!(
+                    !seen.contains(&t),
+                    "H_E {h_e}, dataset {k}: a test trajectory"
+                );
             }
             // Random trajectories of length 10 on 729 states: a whole dataset never repeats.
             let extra = trajectories(d.extra());
@@ -221,7 +224,11 @@ fn the_choice_is_the_validation_argmin_and_no_test_dataset_is_read_before_it() {
     // Before `chosen`: validation runs only, each on a validation key; after: test keys only.
     let events = log.events.into_inner().unwrap();
     let at = events.iter().position(|e| e.0 == "chosen").unwrap();
-    assert_eq!(at, 2 * 2 * 3 + 4 * 2 * 3, "every validation run comes first");
+    assert_eq!(
+        at,
+        2 * 2 * 3 + 4 * 2 * 3,
+        "every validation run comes first"
+    );
     for (phase, validation, key) in &events[..at] {
         assert_eq!((phase.as_str(), *validation), ("validation", true));
         assert_eq!((key.len(), key[5]), (6, experiments::VALIDATION));
@@ -247,7 +254,10 @@ fn the_choice_is_the_validation_argmin_and_no_test_dataset_is_read_before_it() {
         for (p, (sweep, mean)) in grid.iter().zip(&means) {
             assert_eq!(&p["params"], sweep);
             let got = p["mean_t"].as_f64().unwrap();
-            assert!((got - mean).abs() < 1e-12, "{algorithm} {sweep}: {got} vs {mean}");
+            assert!(
+                (got - mean).abs() < 1e-12,
+                "{algorithm} {sweep}: {got} vs {mean}"
+            );
         }
         // The first point with the smallest mean.
         let best = means
@@ -289,7 +299,10 @@ fn the_choice_is_the_validation_argmin_and_no_test_dataset_is_read_before_it() {
         .run(&options(&out), &())
         .unwrap_err()
         .to_string();
-    assert!(e.contains("another configuration") && e.contains("grid"), "{e}");
+    assert!(
+        e.contains("another configuration") && e.contains("grid"),
+        "{e}"
+    );
 }
 
 /// Keep the first `keep` lines of `path` and a cut-off fragment of the next (a kill mid-write).
@@ -306,7 +319,9 @@ fn truncate_runs(path: &Path, keep: usize) {
 fn an_interrupted_or_sharded_tuning_gives_the_same_choice_and_test_summary() {
     let config = small_tuning();
     let whole = common::scratch("tune-whole");
-    Tune::new(config.clone()).run(&options(&whole), &()).unwrap();
+    Tune::new(config.clone())
+        .run(&options(&whole), &())
+        .unwrap();
     let chosen = read(&whole.join("chosen.json"));
     let summary = read(&whole.join("test/summary.json"));
 
@@ -324,7 +339,10 @@ fn an_interrupted_or_sharded_tuning_gives_the_same_choice_and_test_summary() {
         .unwrap();
     assert_eq!(read(&resumed.join("chosen.json")), chosen);
     assert_eq!(read(&resumed.join("test/summary.json")), summary);
-    assert_eq!(records(&resumed.join("validation/boosted/runs.jsonl")).len(), 24);
+    assert_eq!(
+        records(&resumed.join("validation/boosted/runs.jsonl")).len(),
+        24
+    );
 
     // Sharded: validation shards, the merge and choice, test shards, the merge.
     let sharded = common::scratch("tune-sharded");

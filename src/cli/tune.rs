@@ -270,10 +270,7 @@ impl TuneObserver for Progress {
                 } else {
                     format!("; not tuned: {}", fixed.join(", "))
                 };
-                eprintln!(
-                    "tune: validation phase{shard}: {}{fixed}",
-                    tuned.join(", ")
-                );
+                eprintln!("tune: validation phase{shard}: {}{fixed}", tuned.join(", "));
             }
             Phase::Test => eprintln!("tune: test phase{shard}, at the chosen settings"),
         }
@@ -349,9 +346,15 @@ impl TuneObserver for Progress {
                 .iter()
                 .find(|p| p.params == choice.chosen)
                 .and_then(|p| p.mean_t);
+            let failed = choice.grid.iter().filter(|p| p.mean_t.is_none()).count();
+            let failed = if failed > 0 {
+                format!("; {failed} points with failed runs, not eligible")
+            } else {
+                String::new()
+            };
             match best {
                 Some(t) => self.say(&format!(
-                    "chosen: {} (validation mean T {t:.4}, best of {} points)",
+                    "chosen: {} (validation mean T {t:.4}, best of {} points{failed})",
                     point_label(algorithm, &choice.chosen),
                     choice.grid.len()
                 )),

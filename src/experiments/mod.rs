@@ -118,9 +118,8 @@ pub use runner::{Experiment, Observer, PlanInfo, RunOptions, run};
 pub use slurm::{cpus_from_slurm, shard_from_slurm};
 pub use summary::{Manifest, Summary, SummaryRow, summarize};
 pub use tune::{
-    AlgorithmGrid, Choice, Chosen, DEFAULT_VALIDATION_DATASETS, GridPoint, Phase, Tune,
-    TuneConfig, TuneObserver, TuneOptions, TuneOutcome, choose, default_grid, grid_means,
-    read_chosen,
+    AlgorithmGrid, Choice, Chosen, DEFAULT_VALIDATION_DATASETS, GridPoint, Phase, Tune, TuneConfig,
+    TuneObserver, TuneOptions, TuneOutcome, choose, default_grid, grid_means, read_chosen,
 };
 
 /// An invalid experiment, or output files that cannot be used.

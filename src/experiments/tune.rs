@@ -219,9 +219,10 @@ pub fn grid_means(grid: &AlgorithmGrid, summary: &Summary) -> Vec<GridPoint> {
             let mut sum = 0.0;
             let mut complete = true;
             for &h_e in horizons {
-                let row = summary.results.iter().find(|r| {
-                    r.algorithm == grid.algorithm && r.h_e == h_e && r.sweep == params
-                });
+                let row = summary
+                    .results
+                    .iter()
+                    .find(|r| r.algorithm == grid.algorithm && r.h_e == h_e && r.sweep == params);
                 match row {
                     Some(r) if r.failed == 0 && r.mean_t.is_some() => {
                         sum += r.mean_t.unwrap_or(0.0);
@@ -527,9 +528,10 @@ impl<'a> Tune<'a> {
             shard: options.shard,
         };
         if sharded {
-            let shard_dir = out
-                .join("shards")
-                .join(format!("{}-of-{}", options.shard.index, options.shard.count));
+            let shard_dir = out.join("shards").join(format!(
+                "{}-of-{}",
+                options.shard.index, options.shard.count
+            ));
             let test = match options.phase {
                 Some(Phase::Test) if !chosen_path.exists() => {
                     return Err(invalid(format!(
@@ -544,8 +546,12 @@ impl<'a> Tune<'a> {
                 let chosen = read_chosen(&chosen_path)?;
                 observer.phase_started(Phase::Test, &grids, options.shard);
                 let config = self.test_config(&chosen);
-                let summary =
-                    self.run_one(Phase::Test, config, &run_options(shard_dir.join("test")), observer)?;
+                let summary = self.run_one(
+                    Phase::Test,
+                    config,
+                    &run_options(shard_dir.join("test")),
+                    observer,
+                )?;
                 return Ok(TuneOutcome::TestShard(summary));
             }
             observer.phase_started(Phase::Validation, &grids, options.shard);
@@ -553,7 +559,12 @@ impl<'a> Tune<'a> {
             for g in grids.iter().filter(|g| !g.is_empty()) {
                 let dir = shard_dir.join("validation").join(&g.algorithm);
                 let config = self.validation_config(g);
-                summaries.push(self.run_one(Phase::Validation, config, &run_options(dir), observer)?);
+                summaries.push(self.run_one(
+                    Phase::Validation,
+                    config,
+                    &run_options(dir),
+                    observer,
+                )?);
             }
             return Ok(TuneOutcome::ValidationShard(summaries));
         }
@@ -574,7 +585,12 @@ impl<'a> Tune<'a> {
             let config = self.validation_config(g);
             let dir = out.join(&sub);
             self.merge_shards(Phase::Validation, out, &sub, &config, observer)?;
-            let summary = self.run_one(Phase::Validation, config, &run_options(dir.clone()), observer)?;
+            let summary = self.run_one(
+                Phase::Validation,
+                config,
+                &run_options(dir.clone()),
+                observer,
+            )?;
             let points = grid_means(g, &summary);
             let Some(best) = choose(&points) else {
                 return Err(invalid(format!(
@@ -757,10 +773,12 @@ fn tune_differences(a: &TuneManifest, b: &TuneManifest) -> String {
         d.push("the mdp".into());
     }
     if a.tune.grid != b.tune.grid {
-        let show = |g: &[Sweep]| {
-            serde_json::to_string(g).unwrap_or_default()
-        };
-        d.push(format!("grid: {} vs {}", show(&a.tune.grid), show(&b.tune.grid)));
+        let show = |g: &[Sweep]| serde_json::to_string(g).unwrap_or_default();
+        d.push(format!(
+            "grid: {} vs {}",
+            show(&a.tune.grid),
+            show(&b.tune.grid)
+        ));
     }
     if a.tune.validation_datasets != b.tune.validation_datasets {
         d.push(format!(
@@ -813,9 +831,18 @@ mod tests {
 
     #[test]
     fn the_smallest_mean_wins_and_ties_go_to_the_earlier_point() {
-        assert_eq!(choose(&[point(Some(0.3)), point(Some(0.1)), point(Some(0.2))]), Some(1));
-        assert_eq!(choose(&[point(Some(0.2)), point(Some(0.1)), point(Some(0.1))]), Some(1));
-        assert_eq!(choose(&[point(None), point(Some(0.5)), point(None)]), Some(1));
+        assert_eq!(
+            choose(&[point(Some(0.3)), point(Some(0.1)), point(Some(0.2))]),
+            Some(1)
+        );
+        assert_eq!(
+            choose(&[point(Some(0.2)), point(Some(0.1)), point(Some(0.1))]),
+            Some(1)
+        );
+        assert_eq!(
+            choose(&[point(None), point(Some(0.5)), point(None)]),
+            Some(1)
+        );
         assert_eq!(choose(&[point(None)]), None);
         assert_eq!(choose(&[]), None);
     }
@@ -832,9 +859,18 @@ mod tests {
         let p = g.points();
         assert_eq!(g.len(), 6);
         assert_eq!(p.len(), 6);
-        assert_eq!(Value::Object(p[0].clone()), json!({"lambda": 0.1, "rounds": 5}));
-        assert_eq!(Value::Object(p[2].clone()), json!({"lambda": 0.1, "rounds": 20}));
-        assert_eq!(Value::Object(p[3].clone()), json!({"lambda": 1, "rounds": 5}));
+        assert_eq!(
+            Value::Object(p[0].clone()),
+            json!({"lambda": 0.1, "rounds": 5})
+        );
+        assert_eq!(
+            Value::Object(p[2].clone()),
+            json!({"lambda": 0.1, "rounds": 20})
+        );
+        assert_eq!(
+            Value::Object(p[3].clone()),
+            json!({"lambda": 1, "rounds": 5})
+        );
         let none = AlgorithmGrid {
             algorithm: "re".into(),
             sweeps: Vec::new(),
@@ -855,7 +891,8 @@ mod tests {
                 assert!(
                     s.values
                         .iter()
-                        .any(|v| v == default || v.as_f64().is_some() && v.as_f64() == default.as_f64()),
+                        .any(|v| v == default
+                            || v.as_f64().is_some() && v.as_f64() == default.as_f64()),
                     "{a} {}: default {default} not in the grid",
                     s.key
                 );

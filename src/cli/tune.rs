@@ -127,7 +127,7 @@ pub fn run(args: TuneArgs, registry: &rcal::registry::Registry) -> rcal::Result<
                 "{wall:.1} s wall; test shard {} done ({} runs in {out}/shards): when every shard is done, run the same command without --shard to merge them",
                 options.shard, summary.finished_runs
             );
-            fail_on(std::slice::from_ref(&summary))
+            fail_on(std::slice::from_ref(&*summary))
         }
         TuneOutcome::Chosen(_) => {
             eprintln!(

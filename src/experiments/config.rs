@@ -337,10 +337,10 @@ pub struct ExperimentConfig {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mdp: Option<MdpSource>,
     /// `true` for the validation datasets of [`Tune`](super::Tune): every data stream's key gets
-    /// the coordinate [`VALIDATION`](super::VALIDATION) appended (see [`dataset_streams`](super::dataset_streams)),
-    /// so the datasets are disjoint from the test datasets (`false`) on the same MDPs (the Garnet
-    /// draws do not change). Default `false`, and then not written, so the ids of the test
-    /// configurations are unchanged.
+    /// the coordinate [`VALIDATION`](super::VALIDATION) appended (see
+    /// [`dataset_streams`](super::dataset_streams)), so the datasets are disjoint from the test
+    /// datasets (`false`) on the same MDPs (the Garnet draws do not change). Default `false`, and
+    /// then not written, so the ids of the test configurations are unchanged.
     #[serde(default, skip_serializing_if = "is_false")]
     pub validation: bool,
     /// Parameter overrides of one algorithm each (its name to its parameters), applied after

@@ -40,7 +40,8 @@
 //! The validation datasets of [`Tune`] ([`ExperimentConfig::validation`]) append the coordinate
 //! [`VALIDATION`] to the keys of the expert and random-policy trajectories (`[2, family, g, H_E,
 //! k, 1]`, `[3, family, g, H_E, k, 1]`): disjoint from the test datasets, on the same MDPs (the
-//! Garnet stream `[1, g]` is the same).
+//! Garnet stream `[1, g]` is the same). The algorithm's own stream keeps its key: it draws no
+//! data.
 //!
 //! ## Parameters, overrides and sweeps
 //! Each algorithm is made by [`build`](crate::registry::build)`(name, overrides)`.

@@ -8,7 +8,8 @@
 //!    [`validation`](ExperimentConfig::validation) set, so every dataset is drawn from a stream
 //!    key with the [`VALIDATION`](super::VALIDATION) coordinate appended
 //!    ([`dataset_streams`](super::dataset_streams)): disjoint from the test datasets, on the same
-//!    MDPs (the Highway; the Garnets, whose draws do not depend on it);
+//!    MDPs (the Highway; the Garnets, whose draws do not depend on it); the algorithms' own
+//!    streams (`fit`'s `rng`, no data) are keyed as in any experiment;
 //! 2. **choice**: the point that minimises the mean `T` averaged over the `H_E` grid (the mean
 //!    over `H_E` of the mean over the runs at that `H_E`; ties go to the earlier point of the
 //!    grid, a point with a failed run is never chosen), written to `chosen.json` ([`Chosen`]);
@@ -19,7 +20,7 @@
 //!
 //! ## Grids
 //! With [`TuneConfig::grid`] given, an algorithm's grid is every combination of the keys that
-//! apply to it (the rule of [`Plan`](super::Plan): the key is among its parameters and it accepts
+//! apply to it (the rule of [`Plan`]: the key is among its parameters and it accepts
 //! the values), the first key varying slowest; a key that applies to no algorithm is refused.
 //! With `grid` empty, each algorithm gets its [`default_grid`]. An algorithm no key applies to is
 //! not validated and runs at its defaults (`chosen` is `{}`, `grid` is `[]`).
@@ -331,7 +332,7 @@ pub enum TuneOutcome {
     /// shard's runs).
     ValidationShard(Vec<Summary>),
     /// A shard of the test phase ran: the summary of its runs.
-    TestShard(Summary),
+    TestShard(Box<Summary>),
     /// The choice is made (the validation phase only, [`TuneOptions::phase`]).
     Chosen(Chosen),
     /// Everything is done: the choice and the test summary.
@@ -552,7 +553,7 @@ impl<'a> Tune<'a> {
                     &run_options(shard_dir.join("test")),
                     observer,
                 )?;
-                return Ok(TuneOutcome::TestShard(summary));
+                return Ok(TuneOutcome::TestShard(Box::new(summary)));
             }
             observer.phase_started(Phase::Validation, &grids, options.shard);
             let mut summaries = Vec::new();

@@ -435,3 +435,39 @@ fn a_grid_key_of_no_algorithm_is_refused_by_name() {
     assert!(run.out.contains("scirl: no grid key applies"));
     assert!(run.out.contains("test: 60 runs"), "{}", run.out);
 }
+
+#[test]
+fn the_command_tunes_resumes_and_prints_the_test_table() {
+    let dir = common::scratch("tune-cli-run");
+    let args = [
+        "tune",
+        "highway",
+        "--he",
+        "5",
+        "--datasets",
+        "2",
+        "--validation-datasets",
+        "2",
+        "--algorithms",
+        "tree,re",
+        "--grid",
+        "max_depth=2,null",
+        "--out",
+        "t",
+    ];
+    let run = common::rcal_in(&dir, &args);
+    assert_eq!(run.code, Some(0), "{}", run.err);
+    assert!(run.err.contains("not tuned: re"), "{}", run.err);
+    assert!(run.err.contains("chosen: tree max_depth="), "{}", run.err);
+    // The test table on stdout: one row per H_E, one column per algorithm.
+    assert!(run.out.contains("H_E  tree"), "{}", run.out);
+    let chosen: Value = serde_json::from_str(&read(&dir.join("t/chosen.json"))).unwrap();
+    assert_eq!(chosen["re"], json!({"chosen": {}, "grid": []}));
+    assert_eq!(chosen["tree"]["grid"].as_array().unwrap().len(), 2);
+    // A rerun resumes: nothing runs again.
+    let again = common::rcal_in(&dir, &args);
+    assert_eq!(again.code, Some(0), "{}", again.err);
+    assert!(again.err.contains("4 already in"), "{}", again.err);
+    assert!(again.err.contains("0 to run"), "{}", again.err);
+    assert_eq!(again.out, run.out);
+}

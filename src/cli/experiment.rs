@@ -457,6 +457,24 @@ fn report_missing(summary: &Summary, shards: Option<usize>) {
     }
 }
 
+/// A progress bar of `runs` runs with an ETA, on a terminal only (`None` elsewhere, or with no
+/// runs to do).
+pub(super) fn runs_bar(runs: usize) -> Option<ProgressBar> {
+    if !std::io::stderr().is_terminal() || runs == 0 {
+        return None;
+    }
+    let bar = ProgressBar::new(runs as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} runs, ETA {eta_precise}",
+        )
+        .expect("a valid template")
+        .progress_chars("=> "),
+    );
+    bar.enable_steady_tick(Duration::from_millis(250));
+    Some(bar)
+}
+
 /// The CLI's observer: a start message, a progress bar with an ETA on a terminal, failures,
 /// time by algorithm.
 #[derive(Default)]
@@ -524,16 +542,7 @@ impl Observer for Progress {
                 }
             );
         }
-        if std::io::stderr().is_terminal() && info.to_run > 0 {
-            let bar = ProgressBar::new(info.to_run as u64);
-            bar.set_style(
-                ProgressStyle::with_template(
-                    "{elapsed_precise} [{bar:40}] {pos}/{len} runs, ETA {eta_precise}",
-                )
-                .expect("a valid template")
-                .progress_chars("=> "),
-            );
-            bar.enable_steady_tick(Duration::from_millis(250));
+        if let Some(bar) = runs_bar(info.to_run) {
             let _ = self.bar.set(bar);
         }
     }

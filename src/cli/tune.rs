@@ -1,13 +1,12 @@
 //! `rcal tune ...`: a thin layer over [`rcal::experiments::tune`].
 
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use rcal::experiments::{
     self, AlgorithmGrid, Chosen, ExperimentConfig, Phase, PlanInfo, RunRecord, Shard, Summary,
     Sweep, Tune, TuneConfig, TuneObserver, TuneOptions, TuneOutcome,
@@ -15,7 +14,7 @@ use rcal::experiments::{
 
 use super::experiment::{
     ProtocolArgs, ShardArg, default_name, invalid, parse_shard, protocol_config, resolve_shard,
-    resolve_threads, user_mdp,
+    resolve_threads, runs_bar, user_mdp,
 };
 
 /// `rcal tune` arguments.
@@ -292,16 +291,7 @@ impl TuneObserver for Progress {
             info.to_run,
             info.threads
         );
-        if std::io::stderr().is_terminal() && info.to_run > 0 {
-            let bar = ProgressBar::new(info.to_run as u64);
-            bar.set_style(
-                ProgressStyle::with_template(
-                    "{elapsed_precise} [{bar:40}] {pos}/{len} runs, ETA {eta_precise}",
-                )
-                .expect("a valid template")
-                .progress_chars("=> "),
-            );
-            bar.enable_steady_tick(Duration::from_millis(250));
+        if let Some(bar) = runs_bar(info.to_run) {
             *self.bar.lock().unwrap_or_else(|p| p.into_inner()) = Some(bar);
         }
     }

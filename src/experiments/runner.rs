@@ -473,18 +473,20 @@ impl Shared<'_> {
     /// The fit stream of `spec` (the same for every run of a prefix family).
     fn fit_stream(&self, spec: &RunSpec) -> rng::Rng {
         let variant = &self.plan.variants[spec.variant];
-        rng::stream(
-            self.config.seed,
-            &[
-                TAG_FIT,
-                self.config.experiment.code(),
-                spec.mdp as u64,
-                spec.h_e as u64,
-                spec.dataset as u64,
-                variant.codes.0,
-                variant.codes.1,
-            ],
-        )
+        let mut key = vec![
+            TAG_FIT,
+            self.config.experiment.code(),
+            spec.mdp as u64,
+            spec.h_e as u64,
+            spec.dataset as u64,
+            variant.codes.0,
+            variant.codes.1,
+        ];
+        // validation fits draw from streams of their own too (tune's validation family)
+        if self.config.validation {
+            key.push(super::VALIDATION);
+        }
+        rng::stream(self.config.seed, &key)
     }
 
     fn execute(

@@ -21,6 +21,14 @@ _TO_RUST = {"lambda_": "lambda"}
 _TO_PYTHON = {v: k for k, v in _TO_RUST.items()}
 
 
+def _store(estimator: Any, arguments: Dict[str, Any]) -> None:
+    """Store ``__init__``'s arguments as attributes of the same names, unchanged (scikit-learn's
+    rule: ``__init__`` only records its parameters; they are checked in ``fit``)."""
+    for name, value in arguments.items():
+        if name not in ("self", "__class__"):
+            setattr(estimator, name, value)
+
+
 def _plain(value: Any) -> Any:
     """A parameter value as JSON can hold it (numpy scalars and arrays to Python ones)."""
     if isinstance(value, np.generic):
@@ -196,10 +204,14 @@ class RCAL(_Estimator):
     - ``gamma`` (None: the MDP's): discount of the empirical rewards;
     - ``margin`` (``"unit"``), ``regularizer`` (``"reward-sparsity"`` or ``"none"``);
     - ``step_scale``, ``step_exponent`` (1, 1): steps ``step_scale / (i + 1) ** step_exponent``;
-    - ``max_depth``, ``min_samples_split``, ``min_samples_leaf``, ``criterion``, ``ridge``
-      (None: the learner's defaults): options of rcal's learners;
-    - ``action_encoding`` (None: ``"onehot"``): how a Python learner sees the action,
-      ``"onehot"`` (one column per action) or ``"index"`` (one column).
+    - ``max_depth``, ``min_samples_split``, ``min_samples_leaf``, ``min_weight_fraction_leaf``,
+      ``criterion``, ``ridge`` (None: the learner's defaults): options of rcal's learners;
+    - ``action_encoding``: how the weak learner sees the action. rcal's trees:
+      ``"categorical"`` (the default: split by subsets of actions), ``"onehot"`` (one 0/1
+      column per action) or ``"ordinal"`` (one column holding the index); a Python learner:
+      ``"onehot"`` (the default) or ``"ordinal"``;
+    - ``merge_points`` (None: False, the paper's literal training set, one row per point mass;
+      True merges coincident point masses into one weighted row).
     """
 
     _algorithm = "rcal"
@@ -209,37 +221,24 @@ class RCAL(_Estimator):
                  regularizer: str = "reward-sparsity", step_scale: float = 1.0,
                  step_exponent: float = 1.0, max_depth: Optional[int] = None,
                  min_samples_split: Optional[int] = None, min_samples_leaf: Optional[int] = None,
-                 criterion: Optional[str] = None, ridge: Optional[float] = None,
-                 action_encoding: Optional[str] = None) -> None:
-        self.lambda_ = lambda_
-        self.rounds = rounds
-        self.learner = learner
-        self.gamma = gamma
-        self.margin = margin
-        self.regularizer = regularizer
-        self.step_scale = step_scale
-        self.step_exponent = step_exponent
-        self.max_depth = max_depth
-        self.min_samples_split = min_samples_split
-        self.min_samples_leaf = min_samples_leaf
-        self.criterion = criterion
-        self.ridge = ridge
-        self.action_encoding = action_encoding
+                 min_weight_fraction_leaf: Optional[float] = None,
+                 criterion: Optional[str] = None, action_encoding: Optional[str] = None,
+                 merge_points: Optional[bool] = None, ridge: Optional[float] = None) -> None:
+        _store(self, locals())
 
     def _rust_parameters(self) -> Dict[str, Any]:
         p = super()._rust_parameters()
-        p.pop("action_encoding")
         if not isinstance(self.learner, str):
+            # a Python learner: its options are the estimator's, the encoding goes to the adapter
             p.pop("learner")
+            p.pop("action_encoding")
         return p
 
     def _fit_arguments(self) -> Dict[str, Any]:
         if isinstance(self.learner, str):
-            if self.action_encoding is not None:
-                raise ValueError(
-                    "invalid parameter `action_encoding`: applies to a Python learner only")
             return {}
-        return {"learner": self.learner, "action_encoding": self.action_encoding or "onehot"}
+        encoding = "onehot" if self.action_encoding is None else self.action_encoding
+        return {"learner": self.learner, "action_encoding": encoding}
 
 
 class BoostedClassification(RCAL):
@@ -252,36 +251,26 @@ class BoostedClassification(RCAL):
                  margin: str = "unit", regularizer: str = "reward-sparsity",
                  step_scale: float = 1.0, step_exponent: float = 1.0,
                  max_depth: Optional[int] = None, min_samples_split: Optional[int] = None,
-                 min_samples_leaf: Optional[int] = None, criterion: Optional[str] = None,
-                 ridge: Optional[float] = None, action_encoding: Optional[str] = None) -> None:
-        self.rounds = rounds
-        self.learner = learner
-        self.gamma = gamma
-        self.margin = margin
-        self.regularizer = regularizer
-        self.step_scale = step_scale
-        self.step_exponent = step_exponent
-        self.max_depth = max_depth
-        self.min_samples_split = min_samples_split
-        self.min_samples_leaf = min_samples_leaf
-        self.criterion = criterion
-        self.ridge = ridge
-        self.action_encoding = action_encoding
+                 min_samples_leaf: Optional[int] = None,
+                 min_weight_fraction_leaf: Optional[float] = None,
+                 criterion: Optional[str] = None, action_encoding: Optional[str] = None,
+                 merge_points: Optional[bool] = None, ridge: Optional[float] = None) -> None:
+        _store(self, locals())
 
 
 class ClassificationTree(_Estimator):
     """The classification-tree baseline: a multi-class CART tree from state features to the
     expert's action (rcal's ``tree``). ``max_depth`` (None: no cap), ``min_samples_split`` (10),
-    ``min_samples_leaf`` (1), ``criterion`` (``"gini"`` or ``"entropy"``)."""
+    ``min_samples_leaf`` (1), ``min_weight_fraction_leaf`` (0), ``criterion`` (``"gini"`` or
+    ``"entropy"``), ``merge_points`` (False: one row per expert transition, repeated visits
+    counted; True: one weighted row per distinct ``(state, action)``)."""
 
     _algorithm = "tree"
 
     def __init__(self, max_depth: Optional[int] = None, min_samples_split: int = 10,
-                 min_samples_leaf: int = 1, criterion: str = "gini") -> None:
-        self.max_depth = max_depth
-        self.min_samples_split = min_samples_split
-        self.min_samples_leaf = min_samples_leaf
-        self.criterion = criterion
+                 min_samples_leaf: int = 1, min_weight_fraction_leaf: float = 0.0,
+                 criterion: str = "gini", merge_points: bool = False) -> None:
+        _store(self, locals())
 
 
 class _IrlEstimator(_Estimator):
@@ -303,14 +292,7 @@ class SCIRL(_IrlEstimator):
     def __init__(self, features: str = "auto", nu: float = 1e-3, cutoff: float = 1e-12,
                  ridge: float = 0.1, lspi_tolerance: float = 0.01, lspi_iterations: int = 50,
                  iterations: int = 40, step: float = 3.0) -> None:
-        self.features = features
-        self.nu = nu
-        self.cutoff = cutoff
-        self.ridge = ridge
-        self.lspi_tolerance = lspi_tolerance
-        self.lspi_iterations = lspi_iterations
-        self.iterations = iterations
-        self.step = step
+        _store(self, locals())
 
 
 class RelativeEntropyIRL(_IrlEstimator):
@@ -327,16 +309,7 @@ class RelativeEntropyIRL(_IrlEstimator):
                  ridge: float = 0.1, lspi_tolerance: float = 0.01, lspi_iterations: int = 50,
                  iterations: int = 50, step: float = 1.0, eps: float = 0.05,
                  gradient_tolerance: float = 0.01) -> None:
-        self.features = features
-        self.nu = nu
-        self.cutoff = cutoff
-        self.ridge = ridge
-        self.lspi_tolerance = lspi_tolerance
-        self.lspi_iterations = lspi_iterations
-        self.iterations = iterations
-        self.step = step
-        self.eps = eps
-        self.gradient_tolerance = gradient_tolerance
+        _store(self, locals())
 
 
 class LSPI(_Estimator):
@@ -348,12 +321,7 @@ class LSPI(_Estimator):
 
     def __init__(self, features: str = "auto", nu: float = 1e-3, cutoff: float = 1e-12,
                  ridge: float = 0.1, tolerance: float = 0.01, iterations: int = 50) -> None:
-        self.features = features
-        self.nu = nu
-        self.cutoff = cutoff
-        self.ridge = ridge
-        self.tolerance = tolerance
-        self.iterations = iterations
+        _store(self, locals())
 
 
 _BY_ALGORITHM: Dict[str, Type[_Estimator]] = {

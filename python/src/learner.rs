@@ -39,17 +39,20 @@ use rcal::learners::{LearnerError, Rows, WeakLearner, WeakModel};
 pub enum ActionEncoding {
     /// One column per action, 1 for the row's action and 0 for the others (the default).
     OneHot,
-    /// One column holding the action's index.
-    Index,
+    /// One column holding the action's index (rcal's trees call this `ordinal` too).
+    Ordinal,
 }
 
 impl ActionEncoding {
     pub fn parse(name: &str) -> Result<Self, String> {
         match name {
             "onehot" => Ok(ActionEncoding::OneHot),
-            "index" => Ok(ActionEncoding::Index),
+            "ordinal" => Ok(ActionEncoding::Ordinal),
+            "categorical" => Err(
+                "invalid parameter `action_encoding` = \"categorical\": applies to rcal's own trees only; a Python learner sees the action as \"onehot\" or \"ordinal\"".into(),
+            ),
             other => Err(format!(
-                "invalid parameter `action_encoding` = \"{other}\": must be \"onehot\" or \"index\""
+                "invalid parameter `action_encoding` = \"{other}\": a Python learner takes \"onehot\" or \"ordinal\""
             )),
         }
     }
@@ -57,7 +60,7 @@ impl ActionEncoding {
     fn width(self, num_actions: usize) -> usize {
         match self {
             ActionEncoding::OneHot => num_actions,
-            ActionEncoding::Index => 1,
+            ActionEncoding::Ordinal => 1,
         }
     }
 
@@ -78,7 +81,7 @@ impl ActionEncoding {
             }
             match self {
                 ActionEncoding::OneHot => row[d + a] = 1.0,
-                ActionEncoding::Index => row[d] = a as f64,
+                ActionEncoding::Ordinal => row[d] = a as f64,
             }
         }
         x

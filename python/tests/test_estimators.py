@@ -165,7 +165,7 @@ def test_a_scikit_learn_classifier_is_the_weak_learner(highway, demos, tmp_path)
     # regressors get the subgradient's values
     reg = rcal.RCAL(rounds=3, learner=DecisionTreeRegressor(max_depth=3)).fit(highway, expert)
     assert reg.n_rounds_ == 3
-    idx = rcal.RCAL(rounds=3, learner=DecisionTreeClassifier(), action_encoding="index")
+    idx = rcal.RCAL(rounds=3, learner=DecisionTreeClassifier(), action_encoding="ordinal")
     idx.fit(highway, expert)
 
 
@@ -206,24 +206,48 @@ def test_python_learner_errors(highway, demos):
         rcal.RCAL(action_encoding="index").fit(highway, expert)
     with pytest.raises(ValueError, match="action_encoding"):
         rcal.RCAL(learner=DecisionTreeClassifier(), action_encoding="binary").fit(highway, expert)
+    with pytest.raises(ValueError, match="applies to rcal's own trees only"):
+        rcal.RCAL(learner=DecisionTreeClassifier(), action_encoding="categorical").fit(
+            highway, expert)
 
 
-def test_sklearn_tree_is_within_noise_of_rcals_tree(highway):
+def test_rcal_tree_options_reach_rust(highway, demos):
+    """The tree options of the Rust booster are keywords: they change the fit, and the saved
+    model records them (the reproduction study's options among them)."""
+    expert, extra = demos
+    base = rcal.RCAL(rounds=5).fit(highway, expert, extra)
+    for key, value in [("action_encoding", "onehot"), ("merge_points", True),
+                       ("min_weight_fraction_leaf", 0.05)]:
+        est = rcal.RCAL(rounds=5, **{key: value}).fit(highway, expert, extra)
+        assert json.loads(est.model_.parameters_json)[key] == value
+        assert not np.array_equal(est.scores_, base.scores_), key
+    tree = rcal.ClassificationTree(merge_points=True, min_weight_fraction_leaf=0.1)
+    params = json.loads(tree.fit(highway, expert).model_.parameters_json)
+    assert params["merge_points"] is True and params["min_weight_fraction_leaf"] == 0.1
+
+
+def test_sklearn_tree_matches_rcals_onehot_tree(highway):
     """DecisionTreeClassifier(min_samples_split=10) as the weak learner against rcal's own tree
-    (the action a categorical input, split by subsets; sklearn sees it one-hot), over 20
-    Highway datasets of 5 expert trajectories of length 30: the mean T agree within three
-    standard errors of their paired difference."""
+    with the same input (``action_encoding="onehot"``: the state's features and one 0/1 column
+    per action, the input the Python learner gets), over 20 Highway datasets of 5 expert
+    trajectories of length 30: the two are the same CART algorithm (Gini, binary splits at
+    midpoints, MATLAB's ``MinParentSize = 10``), so they may differ only where sklearn breaks a
+    tie between equally good splits (it visits the features in a random order; on the Highway's
+    integer features ties are common, and over 30 rounds they compound, so single datasets
+    differ). The mean T agree within three standard errors of their paired difference."""
     ours, theirs = [], []
     for k in range(20):
         expert = rcal.sample(highway, "expert", 5, 30, seed=100 + k)
-        ours.append(rcal.criterion(highway, rcal.RCAL().fit(highway, expert).policy_))
+        mine = rcal.RCAL(action_encoding="onehot").fit(highway, expert)
+        ours.append(rcal.criterion(highway, mine.policy_))
         sk = rcal.RCAL(learner=DecisionTreeClassifier(min_samples_split=10, random_state=k))
         theirs.append(rcal.criterion(highway, sk.fit(highway, expert).policy_))
-    diff = np.array(theirs) - np.array(ours)
+    ours, theirs = np.array(ours), np.array(theirs)
+    diff = theirs - ours
     se = diff.std(ddof=1) / np.sqrt(len(diff))
-    assert abs(diff.mean()) <= 3 * se, (np.mean(ours), np.mean(theirs), se)
+    assert abs(diff.mean()) <= 3 * se + 1e-12, (ours.mean(), theirs.mean(), se)
     # both learn: far better than the uniform random policy (T = 1.16 on the Highway)
-    assert np.mean(ours) < 0.4 and np.mean(theirs) < 0.4
+    assert ours.mean() < 0.4 and theirs.mean() < 0.4
 
 
 def test_every_public_function_and_method_has_a_docstring():

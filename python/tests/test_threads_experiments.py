@@ -44,17 +44,60 @@ def test_python_runs_while_rust_fits(highway, data):
     assert ticks > 20
 
 
-def _busy():
-    """Whether other processes keep the cores busy (then a speed-up cannot show)."""
-    return hasattr(os, "getloadavg") and os.getloadavg()[0] > (os.cpu_count() or 1) - 1
+def test_two_fits_overlap_in_time(highway, data):
+    """Two threads are inside rcal's fit at the same moment: each call records when it ran, and
+    with the GIL held for a whole call the intervals of the two threads could never overlap.
+    This holds on a loaded machine too (it shows the GIL released, not a speed-up)."""
+    expert, extra = data
+    spans = {0: [], 1: []}
+    barrier = threading.Barrier(2)
+
+    def work(i):
+        barrier.wait()
+        for _ in range(4):
+            t0 = time.perf_counter()
+            rcal.RCAL(rounds=60).fit(highway, expert, extra)
+            spans[i].append((t0, time.perf_counter()))
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in (0, 1)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    overlap = sum(max(0.0, min(b1, b2) - max(a1, a2))
+                  for a1, b1 in spans[0] for a2, b2 in spans[1])
+    total = sum(b - a for a, b in spans[0])
+    assert overlap > 0.1 * total, (overlap, total)
+
+
+def _idle_cores(seconds=0.5):
+    """How many cores were idle over the last ``seconds`` (from /proc/stat; None elsewhere): the
+    load right now, not the one-minute load average, which lags after a build."""
+    def sample():
+        with open("/proc/stat") as f:
+            fields = [float(x) for x in f.readline().split()[1:]]
+        return fields[3] + fields[4], sum(fields)  # idle + iowait, total (in ticks)
+
+    try:
+        idle0, total0 = sample()
+        time.sleep(seconds)
+        idle1, total1 = sample()
+    except OSError:
+        return None
+    cores = os.cpu_count() or 1
+    return cores * (idle1 - idle0) / max(total1 - total0, 1.0)
 
 
 @pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="needs two cores")
-@pytest.mark.skipif(_busy(), reason="the machine is loaded by other processes")
 def test_two_threads_fit_faster_than_one(highway, data):
+    """With two idle cores, two threads fit in about half the time of one: the fits run in
+    parallel. Skipped only while other processes keep the cores busy right now."""
+    idle = _idle_cores()
+    if idle is not None and idle < 1.6:
+        pytest.skip(f"only {idle:.1f} cores are idle: other processes are running")
     fit_many(highway, data, 1)  # warm up
     best = np.inf
-    for _ in range(3):  # the machine may be loaded: keep the best of three
+    for _ in range(5):  # a process starting meanwhile may take a core: keep the best of five
         t0 = time.perf_counter()
         fit_many(highway, data, 8)
         serial = time.perf_counter() - t0
@@ -66,9 +109,9 @@ def test_two_threads_fit_faster_than_one(highway, data):
             t.join()
         parallel = time.perf_counter() - t0
         best = min(best, parallel / serial)
-        if best < 0.8:
+        if best < 0.75:
             break
-    assert best < 0.8, f"two threads took {best:.2f} of one thread's time"
+    assert best < 0.75, f"two threads took {best:.2f} of one thread's time"
 
 
 def test_experiment_matches_the_command(run_rcal, tmp_path):

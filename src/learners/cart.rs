@@ -773,8 +773,11 @@ pub(crate) fn grow<V: LeafValue>(
             problem.features.ncols()
         )));
     }
-    let w: Vec<f64> = problem.rows.iter().map(|&r| problem.weights[r]).collect();
-    match response {
+    let mut ws = Workspace::take();
+    let mut w = std::mem::take(&mut ws.w);
+    w.clear();
+    w.extend(problem.rows.iter().map(|&r| problem.weights[r]));
+    let tree = match response {
         Response::Classes {
             labels,
             num_classes,
@@ -794,7 +797,9 @@ pub(crate) fn grow<V: LeafValue>(
                 )
                 .into());
             }
-            let y: Vec<u32> = problem.rows.iter().map(|&r| labels[r] as u32).collect();
+            let mut y = std::mem::take(&mut ws.labels);
+            y.clear();
+            y.extend(problem.rows.iter().map(|&r| labels[r] as u32));
             let entropy = criterion == Criterion::Entropy;
             if num_classes == 2 {
                 let resp = ClassResp {
@@ -803,8 +808,9 @@ pub(crate) fn grow<V: LeafValue>(
                     k: Two,
                     entropy,
                 };
-                let data = Data::encode(problem, resp.cell());
-                Ok(Grower::new(&data, &resp, growth).run(&leaf))
+                let tree = grow_with(problem, &resp, growth, &leaf, &mut ws);
+                (ws.labels, ws.w) = (resp.y, resp.w);
+                tree
             } else {
                 let resp = ClassResp {
                     y,
@@ -812,17 +818,87 @@ pub(crate) fn grow<V: LeafValue>(
                     k: Many(num_classes),
                     entropy,
                 };
-                let data = Data::encode(problem, resp.cell());
-                Ok(Grower::new(&data, &resp, growth).run(&leaf))
+                let tree = grow_with(problem, &resp, growth, &leaf, &mut ws);
+                (ws.labels, ws.w) = (resp.y, resp.w);
+                tree
             }
         }
         Response::Values(targets) => {
-            let resp = ValueResp {
-                y: problem.rows.iter().map(|&r| targets[r]).collect(),
-                w,
-            };
-            let data = Data::encode(problem, resp.cell());
-            Ok(Grower::new(&data, &resp, growth).run(&leaf))
+            let mut y = std::mem::take(&mut ws.targets);
+            y.clear();
+            y.extend(problem.rows.iter().map(|&r| targets[r]));
+            let resp = ValueResp { y, w };
+            let tree = grow_with(problem, &resp, growth, &leaf, &mut ws);
+            (ws.targets, ws.w) = (resp.y, resp.w);
+            tree
+        }
+    };
+    ws.put_back();
+    Ok(tree)
+}
+
+/// Encode `problem` and grow its tree with the buffers of `ws`.
+fn grow_with<R: Resp, V>(
+    problem: &Problem<'_>,
+    resp: &R,
+    growth: &Growth,
+    leaf: &impl Fn(&[f64]) -> V,
+    ws: &mut Workspace,
+) -> Tree<V> {
+    let data = Data::encode(problem, resp.cell(), ws);
+    let mut grower = Grower::new(&data, resp, growth, ws);
+    let tree = grower.run(leaf);
+    ws.nodes = grower.nodes_hint;
+    grower.into_workspace(ws);
+    data.into_workspace(ws);
+    tree
+}
+
+/// The buffers of a fit, kept per thread from one fit to the next (a boosting run fits one tree
+/// per round on rows of the same size, so after the first round the grower allocates little).
+/// Only capacity carries over: every buffer is cleared or overwritten before it is read, so a fit
+/// computes the same tree with or without them.
+#[derive(Default)]
+struct Workspace {
+    w: Vec<f64>,
+    labels: Vec<u32>,
+    targets: Vec<f64>,
+    cells: Vec<u32>,
+    column: Vec<f64>,
+    codes: Vec<u32>,
+    slot: Vec<u32>,
+    rows: Vec<u32>,
+    scratch: Vec<u32>,
+    pool: Vec<Vec<f64>>,
+    /// The node count of the last tree (the next one's starting capacity).
+    nodes: usize,
+}
+
+/// Buffers above this many bytes in total are not kept for the next fit.
+const WORKSPACE_BYTES: usize = 64 << 20;
+
+thread_local! {
+    static WORKSPACE: std::cell::Cell<Workspace> = std::cell::Cell::new(Workspace::default());
+}
+
+impl Workspace {
+    /// This thread's buffers (empty the first time, or inside a fit on the same thread).
+    fn take() -> Workspace {
+        WORKSPACE.with(|w| w.take())
+    }
+
+    /// Keep the buffers for the next fit on this thread, unless they are very large.
+    fn put_back(self) {
+        let bytes = 8 * (self.w.capacity() + self.targets.capacity() + self.column.capacity())
+            + 4 * (self.labels.capacity()
+                + self.cells.capacity()
+                + self.codes.capacity()
+                + self.slot.capacity()
+                + self.rows.capacity()
+                + self.scratch.capacity())
+            + 8 * self.pool.iter().map(Vec::capacity).sum::<usize>();
+        if bytes <= WORKSPACE_BYTES {
+            WORKSPACE.with(|w| w.set(self));
         }
     }
 }
@@ -853,17 +929,23 @@ struct Data {
 }
 
 impl Data {
-    fn encode(p: &Problem<'_>, c: usize) -> Data {
+    fn encode(p: &Problem<'_>, c: usize, ws: &mut Workspace) -> Data {
         let m = p.rows.len();
         let d = p.features.ncols();
         let action_column = matches!(p.actions, Some((_, k)) if k >= 2);
         let cols = d + usize::from(action_column);
-        let mut cells = vec![0u32; m * cols];
+        let mut cells = std::mem::take(&mut ws.cells);
+        cells.clear();
+        cells.resize(m * cols, 0);
         let mut offset = Vec::with_capacity(cols + 1);
         offset.push(0usize);
         let mut values = Vec::with_capacity(d);
-        let mut column = vec![0.0; m];
-        let mut scratch = vec![0u32; m];
+        let column = &mut ws.column;
+        column.clear();
+        column.resize(m, 0.0);
+        let scratch = &mut ws.codes;
+        scratch.clear();
+        scratch.resize(m, 0);
         for f in 0..d {
             match p.features.as_slice() {
                 Some(flat) => {
@@ -879,7 +961,7 @@ impl Data {
                 }
             }
             let start = offset[f];
-            let distinct = encode_column(&column, &mut scratch, |i, code| {
+            let distinct = encode_column(column, scratch, &mut ws.slot, |i, code| {
                 cells[i * cols + f] = (start + code as usize * c) as u32;
             });
             offset.push(start + distinct.len() * c);
@@ -907,6 +989,11 @@ impl Data {
     fn has_action_column(&self) -> bool {
         self.cols > self.d
     }
+
+    /// Return the buffers to `ws`.
+    fn into_workspace(self, ws: &mut Workspace) {
+        ws.cells = self.cells;
+    }
 }
 
 /// The sorted distinct values of `column`; `emit(i, code)` receives each row's code (its index
@@ -914,6 +1001,7 @@ impl Data {
 fn encode_column(
     column: &[f64],
     scratch: &mut [u32],
+    slot: &mut Vec<u32>,
     mut emit: impl FnMut(usize, u32),
 ) -> Vec<f64> {
     // One pass: integer values, their range, and whether every value is an integer.
@@ -930,7 +1018,8 @@ fn encode_column(
         // A small integer grid: a counting pass, no sort. `scratch` holds the low 32 bits of
         // each value, so `value - lo` (wrapping) is the offset in the grid.
         let base = lo as u32;
-        let mut slot = vec![u32::MAX; range as usize + 1];
+        slot.clear();
+        slot.resize(range as usize + 1, u32::MAX);
         for c in scratch.iter() {
             slot[c.wrapping_sub(base) as usize] = 0;
         }
@@ -1050,9 +1139,8 @@ impl<N: NumClasses> Resp for ClassResp<N> {
     #[inline]
     fn fix(&self, cell: &mut [f64]) {
         for c in 0..self.k.get() {
-            if cell[self.k.get() + c] == 0.0 || cell[c] < 0.0 {
-                cell[c] = 0.0;
-            }
+            let empty = cell[self.k.get() + c] == 0.0 || cell[c] < 0.0;
+            cell[c] = if empty { 0.0 } else { cell[c] };
         }
     }
     #[inline]
@@ -1154,10 +1242,9 @@ impl Resp for ValueResp {
     }
     #[inline]
     fn fix(&self, cell: &mut [f64]) {
-        if cell[2] == 0.0 {
-            cell[0] = 0.0;
-            cell[1] = 0.0;
-        }
+        let empty = cell[2] == 0.0;
+        cell[0] = if empty { 0.0 } else { cell[0] };
+        cell[1] = if empty { 0.0 } else { cell[1] };
     }
     #[inline]
     fn gain(&self, left: &[f64], right: &[f64]) -> f64 {
@@ -1330,10 +1417,14 @@ struct Grower<'a, R: Resp> {
     keys: Vec<(f64, usize)>,
     scanner: Scanner<'a, R>,
     scratch: Vec<u32>,
+    /// The rows, partitioned node by node.
+    rows: Vec<u32>,
+    /// The node count of the previous tree on this thread (a capacity hint).
+    nodes_hint: usize,
 }
 
 impl<'a, R: Resp> Grower<'a, R> {
-    fn new(data: &'a Data, resp: &'a R, growth: &Growth) -> Self {
+    fn new(data: &'a Data, resp: &'a R, growth: &Growth, ws: &mut Workspace) -> Self {
         let c = data.c;
         let min_weight = if growth.min_weight_fraction_leaf > 0.0 {
             let mut total = vec![0.0; c];
@@ -1351,7 +1442,7 @@ impl<'a, R: Resp> Grower<'a, R> {
             min_split: growth.min_samples_split,
             min_leaf: growth.min_samples_leaf,
             min_weight,
-            pool: Vec::new(),
+            pool: std::mem::take(&mut ws.pool),
             cols_a: Vec::with_capacity(data.cols),
             cols_b: Vec::with_capacity(data.cols),
             aux: Vec::new(),
@@ -1368,8 +1459,17 @@ impl<'a, R: Resp> Grower<'a, R> {
                 best_left: vec![0.0; c],
                 best_right: vec![0.0; c],
             },
-            scratch: Vec::new(),
+            scratch: std::mem::take(&mut ws.scratch),
+            rows: std::mem::take(&mut ws.rows),
+            nodes_hint: ws.nodes,
         }
+    }
+
+    /// Return the buffers to `ws`.
+    fn into_workspace(self, ws: &mut Workspace) {
+        ws.pool = self.pool;
+        ws.scratch = self.scratch;
+        ws.rows = self.rows;
     }
 
     /// Whether column `f` is histogrammed densely at a node of `m` rows (the action always).
@@ -1393,10 +1493,12 @@ impl<'a, R: Resp> Grower<'a, R> {
             && self.resp.maybe_impure(cell)
     }
 
+    /// A histogram buffer (its columns are zeroed or overwritten before they are read).
     fn buffer(&mut self) -> Vec<f64> {
-        self.pool
-            .pop()
-            .unwrap_or_else(|| vec![0.0; self.data.offset[self.data.cols]])
+        let len = self.data.offset[self.data.cols];
+        let mut h = self.pool.pop().unwrap_or_default();
+        h.resize(len, 0.0);
+        h
     }
 
     /// Zero the columns `cols` of `hist` and add `rows` to them.
@@ -1429,11 +1531,13 @@ impl<'a, R: Resp> Grower<'a, R> {
         }
     }
 
-    fn run<V>(mut self, leaf: &impl Fn(&[f64]) -> V) -> Tree<V> {
+    fn run<V>(&mut self, leaf: &impl Fn(&[f64]) -> V) -> Tree<V> {
         let c = self.resp.cell();
         let m0 = self.data.m;
-        let mut rows: Vec<u32> = (0..m0 as u32).collect();
-        let mut nodes: Vec<Node<V>> = Vec::new();
+        let mut rows = std::mem::take(&mut self.rows);
+        rows.clear();
+        rows.extend(0..m0 as u32);
+        let mut nodes: Vec<Node<V>> = Vec::with_capacity(self.nodes_hint.min(2 * m0));
         // The cells of pending nodes, a stack in step with `tasks`.
         let mut pending = vec![0.0; c];
         for i in 0..m0 {
@@ -1553,6 +1657,8 @@ impl<'a, R: Resp> Grower<'a, R> {
                 hist: hl,
             });
         }
+        self.rows = rows;
+        self.nodes_hint = nodes.len();
         Tree::assemble(self.data.d, self.data.num_actions, nodes)
     }
 
@@ -1759,7 +1865,7 @@ mod tests {
         let encode = |column: &[f64]| {
             let mut codes = vec![u32::MAX; column.len()];
             let mut scratch = vec![0; column.len()];
-            let values = encode_column(column, &mut scratch, |i, c| codes[i] = c);
+            let values = encode_column(column, &mut scratch, &mut Vec::new(), |i, c| codes[i] = c);
             (values, codes)
         };
         // A small integer grid (counting path), with negatives.

@@ -425,7 +425,8 @@ where
             }
             if literal {
                 for (p, a, g) in grad.masses() {
-                    features.extend_from_slice(points.features(p));
+                    // (An element loop: a `memcpy` call per row of a few features costs more.)
+                    features.extend(points.features(p).iter().copied());
                     actions.push(a);
                     targets.push(sign(g));
                     weights.push(ne * g.abs());

@@ -560,6 +560,13 @@ impl<V> Tree<V> {
         if all == 0 || n == 0 {
             return true;
         }
+        // Column by column, so that a split reads one contiguous column.
+        let mut columns = vec![0.0; n * self.num_features];
+        for (r, x) in features.chunks_exact(d).enumerate() {
+            for (f, &v) in x[..self.num_features].iter().enumerate() {
+                columns[f * n + r] = v;
+            }
+        }
         let mut rows: Vec<u32> = (0..n as u32).collect();
         let mut scratch = Vec::with_capacity(n);
         // Pending (node, rows lo..hi, action set).
@@ -577,9 +584,10 @@ impl<V> Tree<V> {
                     }
                 }
             } else if node.mask == 0 {
-                let (feature, threshold) = (node.feature as usize, node.threshold);
+                let feature = node.feature as usize;
+                let (column, threshold) = (&columns[feature * n..(feature + 1) * n], node.threshold);
                 let n_left = stable_partition(&mut rows[lo..hi], &mut scratch, |r| {
-                    features[r as usize * d + feature] <= threshold
+                    column[r as usize] <= threshold
                 });
                 if n_left < hi - lo {
                     stack.push((node.right, lo + n_left, hi, set));
@@ -864,6 +872,7 @@ struct Workspace {
     labels: Vec<u32>,
     targets: Vec<f64>,
     cells: Vec<u32>,
+    by_column: Vec<u32>,
     column: Vec<f64>,
     codes: Vec<u32>,
     slot: Vec<u32>,
@@ -892,6 +901,7 @@ impl Workspace {
         let bytes = 8 * (self.w.capacity() + self.targets.capacity() + self.column.capacity())
             + 4 * (self.labels.capacity()
                 + self.cells.capacity()
+                + self.by_column.capacity()
                 + self.codes.capacity()
                 + self.slot.capacity()
                 + self.rows.capacity()
@@ -919,6 +929,9 @@ struct Data {
     c: usize,
     /// `cells[i * cols + f]`: row `i`'s cell in column `f`.
     cells: Vec<u32>,
+    /// The same, column by column: `by_column[f * m + i] = cells[i * cols + f]` (for the
+    /// partitions, which read one column).
+    by_column: Vec<u32>,
     /// Where each column starts; `offset[cols]` is the histogram's length.
     offset: Vec<usize>,
     /// The sorted distinct values of each feature (bin `code` of column `f` holds
@@ -937,6 +950,9 @@ impl Data {
         let mut cells = std::mem::take(&mut ws.cells);
         cells.clear();
         cells.resize(m * cols, 0);
+        let mut by_column = std::mem::take(&mut ws.by_column);
+        by_column.clear();
+        by_column.resize(m * cols, 0);
         let mut offset = Vec::with_capacity(cols + 1);
         offset.push(0usize);
         let mut values = Vec::with_capacity(d);
@@ -961,8 +977,11 @@ impl Data {
                 }
             }
             let start = offset[f];
+            let column_cells = &mut by_column[f * m..(f + 1) * m];
             let distinct = encode_column(column, scratch, &mut ws.slot, |i, code| {
-                cells[i * cols + f] = (start + code as usize * c) as u32;
+                let cell = (start + code as usize * c) as u32;
+                cells[i * cols + f] = cell;
+                column_cells[i] = cell;
             });
             offset.push(start + distinct.len() * c);
             values.push(distinct);
@@ -970,7 +989,9 @@ impl Data {
         if let (true, Some((actions, k))) = (action_column, p.actions) {
             let start = offset[d];
             for (i, &r) in p.rows.iter().enumerate() {
-                cells[i * cols + d] = (start + actions[r] * c) as u32;
+                let cell = (start + actions[r] * c) as u32;
+                cells[i * cols + d] = cell;
+                by_column[d * m + i] = cell;
             }
             offset.push(start + k * c);
         }
@@ -980,6 +1001,7 @@ impl Data {
             cols,
             c,
             cells,
+            by_column,
             offset,
             values,
             num_actions: p.actions.map(|(_, k)| k),
@@ -993,6 +1015,12 @@ impl Data {
     /// Return the buffers to `ws`.
     fn into_workspace(self, ws: &mut Workspace) {
         ws.cells = self.cells;
+        ws.by_column = self.by_column;
+    }
+
+    /// The cells of column `f`, by row.
+    fn column(&self, f: usize) -> &[u32] {
+        &self.by_column[f * self.m..(f + 1) * self.m]
     }
 }
 
@@ -1592,19 +1620,18 @@ impl<'a, R: Resp> Grower<'a, R> {
                 continue;
             };
             let parent_hist = task.hist.expect("a split node has a histogram");
-            let cols = self.data.cols;
-            let cells = &self.data.cells;
             let n_left = match &choice {
                 Choice::Feature { feature, cell, .. } => {
-                    let (f, cell) = (*feature, *cell);
+                    let (column, cell) = (self.data.column(*feature), *cell);
                     stable_partition(&mut rows[task.lo..task.hi], &mut self.scratch, |i| {
-                        cells[i as usize * cols + f] <= cell
+                        column[i as usize] <= cell
                     })
                 }
                 Choice::Action { left } => {
-                    let (d, start) = (self.data.d, self.data.offset[self.data.d]);
+                    let column = self.data.column(self.data.d);
+                    let start = self.data.offset[self.data.d];
                     stable_partition(&mut rows[task.lo..task.hi], &mut self.scratch, |i| {
-                        left[(cells[i as usize * cols + d] as usize - start) / c]
+                        left[(column[i as usize] as usize - start) / c]
                     })
                 }
             };
@@ -1805,12 +1832,11 @@ impl<'a, R: Resp> Grower<'a, R> {
 
     /// Build the bins of feature `f` at a node by sorting the node's cells into `aux`.
     fn sort_bins(&mut self, rows: &[u32], f: usize) {
-        let (cols, c) = (self.data.cols, self.resp.cell());
+        let c = self.resp.cell();
+        let column = self.data.column(f);
         self.pairs.clear();
-        self.pairs.extend(
-            rows.iter()
-                .map(|&i| (self.data.cells[i as usize * cols + f], i)),
-        );
+        self.pairs
+            .extend(rows.iter().map(|&i| (column[i as usize], i)));
         self.pairs.sort_unstable();
         self.aux.clear();
         self.aux_cells.clear();
@@ -1839,20 +1865,25 @@ fn stable_partition(
     scratch: &mut Vec<u32>,
     goes_left: impl Fn(u32) -> bool,
 ) -> usize {
-    // Branch-free: every row is written to both sides, and only the matching cursor moves
-    // (the left cursor never passes the read position, so the write is safe in place).
+    // Branch-free, reading a copy (so that no read waits on a write): every row is written to
+    // both ends, the left rows from the front and the right rows from the back, and only the
+    // matching cursor moves. With `l + r = k` rows placed, the slots `l` and `n - 1 - r` are
+    // free, so no placed row is overwritten; the right rows end up reversed.
+    let n = rows.len();
+    if n == 0 {
+        return 0;
+    }
     scratch.clear();
-    scratch.resize(rows.len(), 0);
+    scratch.extend_from_slice(rows);
     let (mut l, mut r) = (0, 0);
-    for k in 0..rows.len() {
-        let i = rows[k];
+    for &i in scratch.iter() {
         let left = goes_left(i);
-        rows[l] = i;
-        scratch[r] = i;
+        rows[l.min(n - 1)] = i;
+        rows[(n - 1).saturating_sub(r)] = i;
         l += usize::from(left);
         r += usize::from(!left);
     }
-    rows[l..].copy_from_slice(&scratch[..r]);
+    rows[l..].reverse();
     l
 }
 

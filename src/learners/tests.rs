@@ -116,34 +116,10 @@ fn node_counts(tree: &Tree<f64>, data: &Data, classifier: bool) -> Vec<usize> {
         }
         let x = data.features.row(i).to_vec();
         let mut n = 0;
-        loop {
+        counts[0] += 1;
+        while let Some(child) = tree.nodes()[n].child(&x, data.actions[i]) {
+            n = child;
             counts[n] += 1;
-            match &tree.nodes()[n] {
-                Node::Leaf { .. } => break,
-                Node::Split {
-                    feature,
-                    threshold,
-                    left,
-                    right,
-                } => {
-                    n = if x[*feature] <= *threshold {
-                        *left
-                    } else {
-                        *right
-                    };
-                }
-                Node::ActionSplit {
-                    left_actions,
-                    left,
-                    right,
-                } => {
-                    n = if left_actions.contains(&data.actions[i]) {
-                        *left
-                    } else {
-                        *right
-                    };
-                }
-            }
         }
     }
     counts
@@ -1291,47 +1267,21 @@ fn linear_singular_designs() {
 fn weak_models_round_trip_through_json() {
     let data = Data::random(300, &[3, 9, 9, 3], 5, true, 2);
     let reg = Data::random(300, &[3, 9, 9, 3], 5, false, 2);
+    fn fitted<L: WeakLearner>(learner: L, rows: &Rows<'_>) -> Box<dyn WeakModel> {
+        Box::new(learner.fit(rows, &mut crate::rng::seeded(0)).unwrap())
+    }
     let models: Vec<(&str, Box<dyn WeakModel>)> = vec![
         (
             "classification_tree",
-            Box::new(
-                ClassificationTree::default()
-                    .fit(&data.rows(), &mut crate::rng::seeded(0))
-                    .unwrap(),
-            ),
+            fitted(ClassificationTree::default(), &data.rows()),
         ),
         (
             "regression_tree",
-            Box::new(
-                RegressionTree::default()
-                    .fit(&reg.rows(), &mut crate::rng::seeded(0))
-                    .unwrap(),
-            ),
+            fitted(RegressionTree::default(), &reg.rows()),
         ),
-        (
-            "stump",
-            Box::new(
-                Stump::default()
-                    .fit(&data.rows(), &mut crate::rng::seeded(0))
-                    .unwrap(),
-            ),
-        ),
-        (
-            "stump",
-            Box::new(
-                Stump::regressor()
-                    .fit(&reg.rows(), &mut crate::rng::seeded(0))
-                    .unwrap(),
-            ),
-        ),
-        (
-            "linear",
-            Box::new(
-                LinearLeastSquares::default()
-                    .fit(&reg.rows(), &mut crate::rng::seeded(0))
-                    .unwrap(),
-            ),
-        ),
+        ("stump", fitted(Stump::default(), &data.rows())),
+        ("stump", fitted(Stump::regressor(), &reg.rows())),
+        ("linear", fitted(LinearLeastSquares::default(), &reg.rows())),
     ];
     let inputs = Data::grid_inputs(&[3, 9, 9, 3], 5);
     for (name, model) in &models {
@@ -1554,36 +1504,15 @@ fn action_only_inputs() {
     assert_eq!(reg.predict(&[], 2), 2.5);
 }
 
-/// An independent walk of a tree's nodes.
+/// A walk of a tree's nodes one by one (independent of the compact copy and of the batch walk).
 fn walk(tree: &Tree<f64>, x: &[f64], a: usize) -> f64 {
     let mut n = 0;
-    loop {
-        match &tree.nodes()[n] {
-            Node::Leaf { value } => return *value,
-            Node::Split {
-                feature,
-                threshold,
-                left,
-                right,
-            } => {
-                n = if x[*feature] <= *threshold {
-                    *left
-                } else {
-                    *right
-                };
-            }
-            Node::ActionSplit {
-                left_actions,
-                left,
-                right,
-            } => {
-                n = if left_actions.contains(&a) {
-                    *left
-                } else {
-                    *right
-                };
-            }
-        }
+    while let Some(child) = tree.nodes()[n].child(x, a) {
+        n = child;
+    }
+    match &tree.nodes()[n] {
+        Node::Leaf { value } => *value,
+        _ => unreachable!("the walk ends at a leaf"),
     }
 }
 

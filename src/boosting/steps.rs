@@ -83,6 +83,8 @@ impl StepSize for PowerDecay {
 
 #[cfg(test)]
 mod tests {
+    use approx::assert_abs_diff_eq;
+
     use super::*;
 
     #[test]
@@ -94,7 +96,7 @@ mod tests {
             scale: 2.0,
             exponent: 0.5,
         };
-        assert!((p.step(3) - 1.0).abs() < 1e-15); // 2 / sqrt(4)
+        assert_abs_diff_eq!(p.step(3), 1.0, epsilon = 1e-15); // 2 / sqrt(4)
         for i in 0..40 {
             assert_eq!(PowerDecay::default().step(i), Harmonic.step(i));
         }

@@ -3,6 +3,7 @@
 
 use std::sync::Mutex;
 
+use approx::{assert_abs_diff_eq, assert_relative_eq};
 use rand::Rng;
 
 use super::*;
@@ -99,9 +100,9 @@ fn coincident_masses_merge_and_cancelled_cells_drop() {
     let mut g = Subgradient::new(2, 2);
     let stats = obj.evaluate(&q, Some(&mut g)).unwrap();
     // q(s0) + l = [0.5, 1]: a* = 1, J = 1 - 0.5 = 0.5; R_hat = 0.5 - 0.5 * 0.6 = 0.2 > 0, W = 0.2.
-    assert!((stats.objective - 0.5).abs() < 1e-15);
-    assert!((stats.regularization - 0.2).abs() < 1e-15);
-    assert!((stats.regularized_objective - 0.7).abs() < 1e-15);
+    assert_abs_diff_eq!(stats.objective, 0.5, epsilon = 1e-15);
+    assert_abs_diff_eq!(stats.regularization, 0.2, epsilon = 1e-15);
+    assert_abs_diff_eq!(stats.regularized_objective, 0.7, epsilon = 1e-15);
     // masses: +1 (s0,1), -1 (s0,0) [J]; +1 (s0,0), -0.5 (s1, b* = 0) [W]: (s0,0) cancels.
     assert_eq!(cells(obj.points(), &g), vec![(0, 1, 1.0), (1, 0, -0.5)]);
     assert_eq!(g.weight(p0, 0), 0.0);
@@ -146,7 +147,7 @@ fn subgradient_matches_finite_differences() {
     for (lambda, margin) in [(0.7, &UnitMargin as &dyn Margin), (2.0, &ZeroMargin)] {
         let obj = Objective::new(&task, &demos, &margin, &RewardSparsity, lambda, 0.9).unwrap();
         let n = obj.points().len() * 3;
-        for trial in 0..5 {
+        for _ in 0..5 {
             // a generic q (no ties, no zero empirical reward, almost surely)
             let q: Vec<f64> = (0..n).map(|_| rng.random_range(-2.0..2.0)).collect();
             let mut g = Subgradient::new(obj.points().len(), 3);
@@ -161,10 +162,8 @@ fn subgradient_matches_finite_differences() {
                 // J_W is piecewise linear: the central difference is its directional derivative
                 let fd = (at(1.0) - at(-1.0)) / (2.0 * eps);
                 let an = g.dot(&d);
-                assert!(
-                    (fd - an).abs() < 1e-6 * (1.0 + an.abs()),
-                    "trial {trial}: finite difference {fd} vs subgradient {an}"
-                );
+                // (within 1e-6, absolute or relative)
+                assert_relative_eq!(fd, an, epsilon = 1e-6, max_relative = 1e-6);
             }
         }
     }
@@ -669,7 +668,8 @@ fn the_literal_training_set_has_one_row_per_point_mass() {
     let (w_p, w_gp) = (0.1 * 10.0 / 10.0, 0.9 * 0.1 * 10.0 / 10.0);
     let reg: Vec<f64> = literal[1].0[20..].iter().map(|r| r.3).collect();
     for pair in reg.chunks(2) {
-        assert!((pair[0] - w_p).abs() < 1e-12 && (pair[1] - w_gp).abs() < 1e-12);
+        assert_abs_diff_eq!(pair[0], w_p, epsilon = 1e-12);
+        assert_abs_diff_eq!(pair[1], w_gp, epsilon = 1e-12);
     }
 
     // Merged: one row per (state, action) cell, weight 5 each: 4 rows < 10, a single leaf.

@@ -1,5 +1,6 @@
 //! Tests of the built-in weak learners and the CART core.
 
+use approx::{assert_abs_diff_eq, assert_relative_eq};
 use ndarray::Array2;
 use rand::Rng;
 
@@ -476,8 +477,8 @@ fn entropy_hand_worked() {
     let action = |i: usize| data.actions[i] == 1;
     let x15 = |i: usize| data.features[[i, 0]] <= 1.5;
     let g = |f: &dyn Fn(usize) -> bool| oracle_gain(&data, &all, Criterion::Entropy, f);
-    assert!((g(&action) - 2.2784).abs() < 1e-4, "{}", g(&action));
-    assert!((g(&x15) - 0.8228).abs() < 1e-4, "{}", g(&x15));
+    assert_abs_diff_eq!(g(&action), 2.2784, epsilon = 1e-4);
+    assert_abs_diff_eq!(g(&x15), 0.8228, epsilon = 1e-4);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -613,10 +614,7 @@ fn best_root_split_matches_brute_force() {
                     .clone()
             };
             let (best, chosen) = brute_force_root(&data, &tree, criterion, min_leaf);
-            assert!(
-                (best - chosen).abs() <= 1e-9 * best.abs().max(1.0),
-                "seed {seed} {criterion}: best {best}, chosen {chosen}"
-            );
+            assert_relative_eq!(chosen, best, epsilon = 1e-9, max_relative = 1e-9);
         }
     }
 }
@@ -1172,10 +1170,7 @@ fn regression_tree_matches_smartcore() {
         let from = if split >= 10 { 0 } else { 500 };
         for (p, e) in test.iter().zip(&expected).skip(from) {
             let got = ours.predict(p, 0);
-            assert!(
-                (got - e).abs() <= 1e-9 * e.abs().max(1.0),
-                "({split}, {leaf}, {depth:?}) at {p:?}: {got} vs {e}"
-            );
+            assert_relative_eq!(got, *e, epsilon = 1e-9, max_relative = 1e-9);
         }
     }
 }
@@ -1205,11 +1200,10 @@ fn linear_hand_worked() {
     let model = learner
         .fit(&data.rows(), &mut crate::rng::seeded(0))
         .unwrap();
-    let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
-    assert!(close(model.predict(&[0.0], 0), 5.0 / 3.0));
-    assert!(close(model.predict(&[3.0], 0), 5.0 / 3.0 + 4.0));
-    assert!(close(model.predict(&[0.0], 1), 3.25));
-    assert!(close(model.predict(&[2.0], 1), 0.25));
+    assert_abs_diff_eq!(model.predict(&[0.0], 0), 5.0 / 3.0, epsilon = 1e-12);
+    assert_abs_diff_eq!(model.predict(&[3.0], 0), 5.0 / 3.0 + 4.0, epsilon = 1e-12);
+    assert_abs_diff_eq!(model.predict(&[0.0], 1), 3.25, epsilon = 1e-12);
+    assert_abs_diff_eq!(model.predict(&[2.0], 1), 0.25, epsilon = 1e-12);
     assert_eq!(model.predict(&[1.0], 2), 0.0);
     assert!(model.predict(&[1.0], 3).is_nan());
     assert!(model.predict(&[1.0, 2.0], 0).is_nan());
@@ -1218,8 +1212,8 @@ fn linear_hand_worked() {
         .with_ridge(1e-12)
         .fit(&data.rows(), &mut crate::rng::seeded(0))
         .unwrap();
-    assert!((exact.slopes(0).unwrap()[0] - 2.0).abs() < 1e-9);
-    assert!((exact.intercepts()[0] - 1.0).abs() < 1e-9);
+    assert_abs_diff_eq!(exact.slopes(0).unwrap()[0], 2.0, epsilon = 1e-9);
+    assert_abs_diff_eq!(exact.intercepts()[0], 1.0, epsilon = 1e-9);
 }
 
 /// A singular design is handled by the ridge: with two identical feature columns the ridge
@@ -1245,17 +1239,17 @@ fn linear_singular_designs() {
                 a.predict(&[v as f64, v as f64], act),
                 b.predict(&[v as f64], act),
             );
-            assert!((p - q).abs() < 1e-10, "{p} vs {q}");
+            assert_abs_diff_eq!(p, q, epsilon = 1e-10);
         }
     }
     let s = a.slopes(0).unwrap();
-    assert!((s[0] - s[1]).abs() < 1e-12);
+    assert_abs_diff_eq!(s[0], s[1], epsilon = 1e-12);
     // One row, three features.
     let tiny = Data::new(vec![vec![1.0, 2.0, 3.0]], vec![0], 1, vec![2.0], vec![1.0]);
     let m = LinearLeastSquares::default()
         .fit(&tiny.rows(), &mut crate::rng::seeded(0))
         .unwrap();
-    assert!((m.predict(&[1.0, 2.0, 3.0], 0) - 2.0).abs() < 1e-12);
+    assert_abs_diff_eq!(m.predict(&[1.0, 2.0, 3.0], 0), 2.0, epsilon = 1e-12);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -1,6 +1,7 @@
 //! The stable, branch-free partition of a node's rows (growth and batch prediction).
 
 /// Stable partition of `rows` (left first); returns the number of left rows.
+#[inline]
 pub(super) fn stable_partition(
     rows: &mut [u32],
     scratch: &mut Vec<u32>,

@@ -57,13 +57,23 @@ fn fingerprint(
     (fnv1a(scorer.as_bytes()), t.to_bits())
 }
 
+/// A configuration, an algorithm, its parameters, `H_E`, the dataset, and the pinned fingerprint.
+type Case<'a> = (
+    &'a ExperimentConfig,
+    &'static str,
+    Value,
+    usize,
+    usize,
+    (u64, u64),
+);
+
 #[test]
 fn literal_boosters_give_the_pinned_scorers_and_t() {
     let highway = ExperimentConfig::preset(ExperimentKind::Highway, Preset::Quick);
     let random = ExperimentConfig::preset(ExperimentKind::HighwayRandom, Preset::Quick);
     let mut garnet = ExperimentConfig::preset(ExperimentKind::GarnetRandom, Preset::Quick);
     garnet.garnet = GarnetParams::default().sizes(vec![6, 5]).actions(3);
-    let cases: Vec<(&ExperimentConfig, &str, Value, usize, usize, (u64, u64))> = vec![
+    let cases: Vec<Case<'_>> = vec![
         (
             &random,
             "rcal",

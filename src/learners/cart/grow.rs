@@ -149,7 +149,8 @@ fn grow_with<R: Resp, V>(
 /// The buffers of a fit, kept per thread from one fit to the next (a boosting run fits one tree
 /// per round on rows of the same size, so after the first round the grower allocates little).
 /// Only capacity carries over: every buffer is cleared or overwritten before it is read, so a fit
-/// computes the same tree with or without them.
+/// computes the same tree with or without them. A thread keeps at most [`WORKSPACE_BYTES`] of
+/// them between fits (about 100 bytes per row of the largest fit).
 #[derive(Default)]
 pub(super) struct Workspace {
     pub(super) w: Vec<f64>,
@@ -471,6 +472,10 @@ impl<'a, R: Resp> Grower<'a, R> {
         }
         self.rows = rows;
         self.nodes_hint = nodes.len();
+        if nodes.capacity() > 2 * nodes.len() {
+            // A hint from a larger tree: no more slack than the doubling growth would leave.
+            nodes.shrink_to_fit();
+        }
         Tree::assemble(self.data.d, self.data.num_actions, nodes)
     }
 

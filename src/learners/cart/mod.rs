@@ -74,7 +74,8 @@
 //! its number of bins, so nothing is sorted per node, except for a feature with more distinct
 //! values than four times the node's rows (real-valued features at small nodes), whose node
 //! codes are sorted instead (cheaper than a histogram there). A tree costs
-//! `O(n x columns x depth)`.
+//! `O(n x columns x depth)`. The buffers of a fit (the codes, the rows, the histograms) are kept
+//! per thread for the next fit, so the rounds of a boosting run allocate little after the first.
 //!
 //! ## References
 //! - L. Breiman, J. H. Friedman, R. A. Olshen, C. J. Stone. *Classification and Regression

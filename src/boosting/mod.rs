@@ -71,7 +71,7 @@ mod objective;
 mod regularizer;
 mod steps;
 
-pub use ensemble::Ensemble;
+pub use ensemble::{Ensemble, SharedModel};
 pub use margin::{Margin, UnitMargin, ZeroMargin};
 pub use objective::{
     CANCELLATION_TOLERANCE, DataPoints, Objective, PointMasses, PointScores, RegularizerContext,
@@ -457,7 +457,8 @@ where
             }
             if literal {
                 for (p, a, g) in grad.masses() {
-                    features.extend_from_slice(points.features(p));
+                    // (An element loop: a `memcpy` call per row of a few features costs more.)
+                    features.extend(points.features(p).iter().copied());
                     actions.push(a);
                     targets.push(sign(g));
                     weights.push(ne * g.abs());

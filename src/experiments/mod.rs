@@ -32,10 +32,17 @@
 //!
 //! `family` is 0 on the Highway, 1 on Garnets and 2 on `mdp`, `g = 0` on the Highway and `mdp`,
 //! `k` the dataset, `experiment` 0 to 4 in the order of the table above, `fnv` the 64-bit FNV-1a
-//! hash of the algorithm's name and of the swept values as JSON. So the datasets at one `(g, H_E, k)` are the
-//! same for every algorithm and every swept value (algorithms are compared on identical data), and
-//! the `-random` experiments add their random trajectories to the very `D_E` of the plain ones.
-//! [`dataset`] rebuilds the demonstrations of any run.
+//! hash of the algorithm's name and of the swept values as JSON (less a prefix key: see "Prefix
+//! sweeps" below). So the datasets at one `(g, H_E, k)` are the same for every algorithm and every
+//! swept value (algorithms are compared on identical data), and the `-random` experiments add
+//! their random trajectories to the very `D_E` of the plain ones.
+//! [`dataset`] rebuilds the demonstrations of any run, [`dataset_streams`] gives its keys.
+//!
+//! The validation datasets of [`Tune`] ([`ExperimentConfig::validation`]) append the coordinate
+//! [`VALIDATION`] to every key but the Garnets' (`[2, family, g, H_E, k, 1]`,
+//! `[3, family, g, H_E, k, 1]`, and the algorithm's stream `[4, ..., fnv(sweep), 1]`): disjoint
+//! from the test datasets and the test fits, on the same MDPs (the Garnet stream `[1, g]` is the
+//! same).
 //!
 //! ## Parameters, overrides and sweeps
 //! Each algorithm is made by [`build`](crate::registry::build)`(name, overrides)`.
@@ -56,6 +63,18 @@
 //! boosted classification, a tree parameter to every algorithm built on trees.
 //! [`Plan::applies`] lists which algorithms each key reached and which fix it.
 //!
+//! ## Prefix sweeps: rounds are free
+//! An algorithm whose [`prefix_key`](crate::model::Apprentice::prefix_key) is swept (`rounds`
+//! on RCAL and boosted classification: the first `k` rounds of a `T`-round fit are the `k`-round
+//! fit) is fitted once per dataset, at the largest value among the runs to do, and every
+//! prefix is scored from that fit ([`fit_prefixes`](crate::model::Apprentice::fit_prefixes)):
+//! `--sweep rounds=1,2,5,10,20,30,50,100` costs one 100-round fit per dataset. Its fit stream
+//! is keyed without the prefix value, so the `k`-round run is bit for bit the `k`-round fit on
+//! its own, also with a weak learner that draws from the stream; the records are those of
+//! separate fits, one per run, and a resumed or sharded run groups only the runs it does (its
+//! `seconds` are its share of the fit plus its own scoring). If the one fit fails, each run is
+//! fitted on its own. [`Plan::total_fits`] counts the fits, [`Plan::prefix_sweeps`] the keys.
+//!
 //! ## Outputs (the contract of protocol.md)
 //! In the output folder ([`RunOptions::out`]):
 //! - `config.json`: the configuration, its id, the expected number of runs, the series (each
@@ -69,6 +88,9 @@
 //! - `summary.json` ([`Summary`], with `sem` in every row), `table.txt` (the table, also returned by [`Summary::table`]),
 //!   and the plots `mean_t`, `std_vs_mean` (and `sweep` when there are sweeps), each as `.svg` and
 //!   `.png` ([`plot`]).
+//!
+//! [`Tune`] (`rcal tune`) gives each algorithm its best point of a grid, chosen on validation
+//! datasets of their own, then runs the test protocol at the chosen points (module [`tune`]).
 //!
 //! [`summarize`] merges the folders of several shards ([`Shard`]) into one summary, and lists
 //! the runs no folder holds ([`Summary::missing`]). On a Slurm cluster the shards are the tasks of
@@ -93,12 +115,16 @@ mod records;
 mod runner;
 mod slurm;
 mod summary;
+pub mod tune;
 
 pub use config::{
     DEFAULT_ALGORITHMS, ExperimentConfig, ExperimentKind, GARNET_HORIZONS, HIGHWAY_HORIZONS,
     Preset, Shard, Sweep, parse_assignment, parse_value,
 };
-pub use environment::{Environment, MdpSource, StandardEnvironment, dataset};
+pub use environment::{
+    DatasetStreams, Environment, MdpSource, StandardEnvironment, VALIDATION, dataset,
+    dataset_streams,
+};
 pub use paired::{Paired, PairedRow};
 pub use plan::{Applicability, Builder, Plan, RunKey, Series};
 pub use records::RunRecord;
@@ -106,6 +132,10 @@ pub use records::RunRecord;
 pub use runner::{Experiment, Observer, PlanInfo, RunObserver, RunOptions, run};
 pub use slurm::{cpus_from_slurm, shard_from_slurm};
 pub use summary::{Manifest, Summary, SummaryRow, summarize};
+pub use tune::{
+    AlgorithmGrid, Choice, Chosen, DEFAULT_VALIDATION_DATASETS, GridPoint, Phase, Tune, TuneConfig,
+    TuneObserver, TuneOptions, TuneOutcome, choose, default_grid, grid_means, read_chosen,
+};
 
 /// An invalid experiment, or output files that cannot be used.
 #[derive(Debug, thiserror::Error)]

@@ -159,6 +159,10 @@ fn dense_lu(c: &mut Criterion) {
         group.bench_function(BenchmarkId::from_parameter(m), |b| {
             b.iter(|| a.partial_piv_lu())
         });
+        let a32 = faer::Mat::<f32>::from_fn(m, m, |i, j| a[(i, j)] as f32);
+        group.bench_function(BenchmarkId::new("f32", m), |b| {
+            b.iter(|| a32.partial_piv_lu())
+        });
     }
     group.finish();
 }

@@ -94,7 +94,7 @@ fn cost_of_the_pinned_runs() {
     let config = ExperimentConfig::preset(ExperimentKind::GarnetRandom, Preset::Paper);
     let env = StandardEnvironment::of(&config);
     println!(
-        "garnet states actions H_E samples features iterations factorisations ald_ms lspi_ms policy_ms lu_gflop"
+        "garnet states actions H_E samples features iterations factorisations krylov ald_ms lspi_ms policy_ms lu_gflop"
     );
     for &(name, g, h_e, d, _) in PINNED.iter().filter(|p| p.0 == "lspi") {
         let _ = name;
@@ -133,14 +133,24 @@ fn cost_of_the_pinned_runs() {
         }
         let t3 = Instant::now();
         assert!(acc.is_finite());
+        let nnz: usize = samples
+            .iter()
+            .map(|t| {
+                buf.clear();
+                phi.phi(t.state, &x.row(t.state).to_vec(), t.action, &mut buf);
+                buf.len()
+            })
+            .sum();
+        println!("mean nnz {}", nnz as f64 / samples.len() as f64);
         let m = phi.dim() as f64;
         println!(
-            "{g} {} {na} {h_e} {} {} {} {} {:.1} {:.1} {:.1} {:.2}",
+            "{g} {} {na} {h_e} {} {} {} {} {} {:.1} {:.1} {:.1} {:.2}",
             mdp.num_states(),
             samples.len(),
             phi.dim(),
             sol.iterations,
             sol.factorisations,
+            sol.krylov_iterations,
             (t1 - t0).as_secs_f64() * 1e3,
             (t2 - t1).as_secs_f64() * 1e3,
             (t3 - t2).as_secs_f64() * 1e3,

@@ -16,7 +16,7 @@
 //!   Wiley, 1994. Chapter 6.
 //! - R. A. Howard. *Dynamic Programming and Markov Processes*. MIT Press, 1960.
 
-mod gmres;
+pub(crate) mod gmres;
 
 use serde::{Deserialize, Serialize};
 

@@ -26,6 +26,8 @@ pub(super) struct System {
     pub(super) slots: Vec<usize>,
     /// The number of distinct next states.
     pub(super) num_slots: usize,
+    /// The samples of each slot, in order.
+    pub(super) members: Vec<Vec<usize>>,
     /// The action of each sample.
     pub(super) actions: Vec<usize>,
     /// `b = sum_j phi(s_j, a_j) r_j`, in active indices.
@@ -119,12 +121,17 @@ impl System {
             };
             slots.push(slot);
         }
+        let mut members = vec![Vec::new(); slot_of.len()];
+        for (j, &k) in slots.iter().enumerate() {
+            members[k].push(j);
+        }
         Ok(System {
             m,
             phi,
             next,
             slots,
             num_slots: slot_of.len(),
+            members,
             actions: samples.iter().map(|s| s.action).collect(),
             b,
             active,
@@ -177,6 +184,7 @@ impl System {
         converged: bool,
         last_change: f64,
         factorisations: usize,
+        krylov_iterations: usize,
     ) -> LspiSolution {
         let mut weights = vec![0.0; dim];
         for (&i, &v) in self.active.iter().zip(w) {
@@ -188,6 +196,7 @@ impl System {
             converged,
             last_change,
             factorisations,
+            krylov_iterations,
         }
     }
 }

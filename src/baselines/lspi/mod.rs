@@ -45,6 +45,7 @@
 //! - M. G. Lagoudakis, R. Parr. Least-squares policy iteration. *Journal of Machine Learning
 //!   Research* 4, 2003.
 
+mod krylov;
 mod lstdq;
 mod sparse_lu;
 mod woodbury;
@@ -58,9 +59,11 @@ use crate::base::argmax_lowest;
 use crate::data::{DataError, check_transition};
 use crate::error::Result;
 use crate::params::{self, ParamError, ParamGuard};
+use krylov::Krylov;
 use lstdq::System;
 use woodbury::Dense;
 
+pub use krylov::{KRYLOV_MAX_ITERATIONS, KRYLOV_TOLERANCE};
 pub use woodbury::WOODBURY_MAX_RANK;
 
 /// Density of `A` above which the dense LU is used.
@@ -85,18 +88,24 @@ pub struct Lspi {
     pub solver: LinearSolver,
 }
 
-/// Which LU factorisation LSTDQ uses.
+/// How LSTDQ solves its systems.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum LinearSolver {
-    /// Dense when `A` fills more than [`DENSE_FRACTION`] of its entries or has at most
-    /// [`DENSE_MAX_SMALL`] rows, sparse otherwise. The default.
+    /// [`Krylov`](LinearSolver::Krylov) when `A` fills more than [`DENSE_FRACTION`] of its
+    /// entries, has more than [`DENSE_MAX_SMALL`] rows and the feature vectors have more than
+    /// one non-zero (Gaussian features); else dense when `A` fills more than
+    /// [`DENSE_FRACTION`] of its entries or has at most [`DENSE_MAX_SMALL`] rows, sparse
+    /// otherwise. The default.
     #[default]
     Auto,
     /// Dense LU with partial pivoting.
     Dense,
     /// Sparse LU.
     Sparse,
+    /// GMRES preconditioned by the block-diagonal `Phi^T Phi + ridge I`, falling back to the
+    /// dense LU when it does not converge.
+    Krylov,
 }
 
 impl Default for Lspi {
@@ -143,9 +152,11 @@ pub struct LspiSolution {
     pub converged: bool,
     /// The last change `||w' - w||_2`.
     pub last_change: f64,
-    /// LU factorisations done: the other iterations were solved by a low-rank (Woodbury) update
-    /// of an earlier factorisation, or needed no solve.
+    /// LU factorisations done: the other iterations were solved by GMRES, by a low-rank
+    /// (Woodbury) update of an earlier factorisation, or needed no solve.
     pub factorisations: usize,
+    /// Matrix-vector products of the GMRES solves (0 when every solve was direct).
+    pub krylov_iterations: usize,
 }
 
 impl Lspi {
@@ -158,6 +169,26 @@ impl Lspi {
         num_actions: usize,
         gamma: f64,
         samples: &[Sample],
+    ) -> Result<LspiSolution> {
+        self.solve_capped(
+            features,
+            state_features,
+            num_actions,
+            gamma,
+            samples,
+            KRYLOV_MAX_ITERATIONS,
+        )
+    }
+
+    /// [`Lspi::solve`] with a cap of `krylov_cap` products per GMRES solve.
+    fn solve_capped(
+        &self,
+        features: &dyn Features,
+        state_features: ArrayView2<'_, f64>,
+        num_actions: usize,
+        gamma: f64,
+        samples: &[Sample],
+        krylov_cap: usize,
     ) -> Result<LspiSolution> {
         self.check()?;
         params::discount("gamma", gamma)?;
@@ -186,27 +217,34 @@ impl Lspi {
             }
         }
         let sys = System::assemble(self, features, state_features, num_actions, samples)?;
-        let dense = match self.solver {
-            LinearSolver::Dense => true,
-            LinearSolver::Sparse => false,
-            LinearSolver::Auto => {
-                sys.m <= DENSE_MAX_SMALL || {
-                    let est: usize = (0..samples.len())
-                        .map(|j| {
-                            let k = sys.slots[j] * num_actions;
-                            let widest = sys.next[k..k + num_actions]
-                                .iter()
-                                .map(Vec::len)
-                                .max()
-                                .unwrap_or(0);
-                            sys.phi[j].len() * (sys.phi[j].len() + widest)
-                        })
-                        .sum();
-                    est as f64 > DENSE_FRACTION * (sys.m as f64) * (sys.m as f64)
-                }
-            }
+        let filled = || {
+            let est: usize = (0..samples.len())
+                .map(|j| {
+                    let k = sys.slots[j] * num_actions;
+                    let widest = sys.next[k..k + num_actions]
+                        .iter()
+                        .map(Vec::len)
+                        .max()
+                        .unwrap_or(0);
+                    sys.phi[j].len() * (sys.phi[j].len() + widest)
+                })
+                .sum();
+            est as f64 > DENSE_FRACTION * (sys.m as f64) * (sys.m as f64)
         };
+        let (dense, iterative) = match self.solver {
+            LinearSolver::Dense => (true, false),
+            LinearSolver::Sparse => (false, false),
+            LinearSolver::Krylov => (true, true),
+            LinearSolver::Auto => (sys.m <= DENSE_MAX_SMALL || filled(), false),
+        };
+        let mut krylov = if iterative {
+            Krylov::new(&sys, self.ridge, gamma, krylov_cap)
+        } else {
+            None
+        };
+        let mut krylov_iterations = 0;
         let mut w = vec![0.0; sys.m];
+        // the greedy next action of each sample that the dense `A` was assembled for
         let mut policy = vec![usize::MAX; samples.len()];
         let mut dense_state: Option<Dense> = None;
         let mut scores = vec![0.0; num_actions];
@@ -243,6 +281,7 @@ impl Lspi {
                         true,
                         wrap,
                         factorisations,
+                        krylov_iterations,
                     ));
                 }
                 // the changes inside the cycle were all seen (and were not below the
@@ -257,10 +296,24 @@ impl Lspi {
                     false,
                     change,
                     factorisations,
+                    krylov_iterations,
                 ));
             }
             let new_policy: Vec<usize> = sys.slots.iter().map(|&k| greedy[k]).collect();
-            let w_new = if dense {
+            let iterated = krylov.as_mut().and_then(|k| {
+                let mut x = w.clone();
+                let before = k.iterations;
+                let done = k.solve(&sys, &new_policy, num_actions, &mut x).is_some();
+                krylov_iterations += k.iterations - before;
+                done.then_some(x)
+            });
+            if iterated.is_none() {
+                // the direct LU from here on
+                krylov = None;
+            }
+            let w_new = if let Some(x) = iterated {
+                x
+            } else if dense {
                 let d = dense_state.get_or_insert_with(|| Dense::new(sys.m, samples.len()));
                 sys.update_dense(&mut d.a, &policy, &new_policy, num_actions, gamma);
                 let before = d.factorisations;
@@ -271,7 +324,9 @@ impl Lspi {
                 factorisations += 1;
                 self.solve_sparse(&sys, &new_policy, num_actions, gamma, iteration)?
             };
-            policy = new_policy;
+            if krylov.is_none() {
+                policy = new_policy;
+            }
             last_change = distance(&w_new, &w);
             w = w_new;
             if last_change < self.tolerance {
@@ -282,6 +337,7 @@ impl Lspi {
                     true,
                     last_change,
                     factorisations,
+                    krylov_iterations,
                 ));
             }
             history.push((greedy, w.clone()));
@@ -293,6 +349,7 @@ impl Lspi {
             false,
             last_change,
             factorisations,
+            krylov_iterations,
         ))
     }
 }

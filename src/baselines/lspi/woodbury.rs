@@ -17,15 +17,20 @@ use crate::error::Result;
 ///
 /// Between the base and the current iteration, `A` changed by `sum_{j in C} phi_j delta_j^T`,
 /// `delta_j = -gamma (phi(s'_j, pi(s'_j)) - phi(s'_j, pi_b(s'_j)))`, over the samples `C` whose
-/// greedy next action differs from the base's. With `U = [phi_j]`, `V = [delta_j]`,
-/// `Z = M_b^{-1} U` and `y = M_b^{-1} b`,
+/// greedy next action differs from the base's. The greedy action is a function of the next
+/// state, so the samples of one next state `s'` all change together and share `delta_{s'}`: the
+/// change is `sum_{s' in C'} u_{s'} delta_{s'}^T` over the next states `C'` whose action changed,
+/// `u_{s'}` the sum of `phi_j` over the samples that lead to `s'`. Its rank is at most `|C'|`,
+/// never more than the number of distinct next states (70 on a 70-state Garnet, whatever the
+/// number of samples). With `U = [u_{s'}]`, `V = [delta_{s'}]`, `Z = M_b^{-1} U` and
+/// `y = M_b^{-1} b`,
 ///
 /// ```text
 /// (M_b + U V^T)^{-1} b = y - Z (I + V^T Z)^{-1} V^T y,
 /// ```
 ///
-/// which costs a triangular solve per sample newly in `C` (`Z`'s columns depend only on
-/// `phi_j`, so they are kept) and an `|C| x |C|` solve. The base is refactorised when `|C|`
+/// which costs a triangular solve per next state newly in `C'` (`Z`'s columns depend only on
+/// `u_{s'}`, so they are kept) and an `|C'| x |C'|` solve. The base is refactorised when `|C'|`
 /// exceeds [`WOODBURY_MAX_RANK`] of the features, and whenever the Woodbury solution fails the
 /// residual check.
 pub(super) struct Dense {
@@ -38,14 +43,14 @@ pub(super) struct Dense {
     base_policy: Vec<usize>,
     /// `M_b^{-1} b`.
     y: Vec<f64>,
-    /// `M_b^{-1} phi_j` for the samples that have been in `C` since the base.
+    /// `M_b^{-1} u_{s'}` for the next states (slots) that have been in `C'` since the base.
     z: std::collections::HashMap<usize, Vec<f64>>,
     /// Factorisations done.
     pub(super) factorisations: usize,
 }
 
-/// The Woodbury update is used while at most this fraction of the features' count of samples
-/// differ from the base policy.
+/// The Woodbury update is used while at most this fraction of the features' count of distinct
+/// next states have a greedy action that differs from the base policy's.
 pub const WOODBURY_MAX_RANK: f64 = 0.25;
 
 impl Dense {
@@ -133,9 +138,12 @@ impl Dense {
             .collect();
         if !fresh.is_empty() {
             let mut cols = Mat::<f64>::zeros(m, fresh.len());
-            for (k, &j) in fresh.iter().enumerate() {
-                for &(p, v) in &sys.phi[j] {
-                    cols[(p, k)] = v;
+            for (k, &slot) in fresh.iter().enumerate() {
+                let col = cols.col_as_slice_mut(k);
+                for &j in &sys.members[slot] {
+                    for &(p, v) in &sys.phi[j] {
+                        col[p] += v;
+                    }
                 }
             }
             self.lu_solve(cols.as_mut());
@@ -144,9 +152,10 @@ impl Dense {
             }
         }
         let r = changed.len();
-        // delta_j = -gamma (phi'_new - phi'_base), sparse
-        let delta = |j: usize| -> Vec<(usize, f64)> {
-            let k = sys.slots[j] * num_actions;
+        // delta_{s'} = -gamma (phi'_new - phi'_base), sparse
+        let delta = |slot: usize| -> Vec<(usize, f64)> {
+            let j = sys.members[slot][0];
+            let k = slot * num_actions;
             let mut d: Vec<(usize, f64)> = sys.next[k + policy[j]]
                 .iter()
                 .map(|&(i, v)| (i, -gamma * v))
@@ -225,8 +234,12 @@ impl Dense {
                 .fold(0.0f64, f64::max)
         };
         if self.has_base {
-            let changed: Vec<usize> = (0..policy.len())
-                .filter(|&j| policy[j] != self.base_policy[j])
+            // the next states (slots) whose greedy action differs from the base's
+            let changed: Vec<usize> = (0..sys.num_slots)
+                .filter(|&k| {
+                    let j = sys.members[k][0];
+                    policy[j] != self.base_policy[j]
+                })
                 .collect();
             if (changed.len() as f64) <= WOODBURY_MAX_RANK * m as f64
                 && let Some(w) = self.woodbury(sys, &changed, policy, num_actions, gamma)

@@ -1,0 +1,247 @@
+//! LSTDQ by GMRES, preconditioned by the policy-free part of the matrix.
+//!
+//! With `Phi` the samples' features (`n x m`, row `j` = `phi(s_j, a_j)`) and `Phi'_pi` their
+//! next states' features under the greedy policy,
+//!
+//! ```text
+//! M = A + ridge I = (C + ridge I) - gamma Phi^T Phi'_pi,    C = Phi^T Phi.
+//! ```
+//!
+//! `P = C + ridge I` does not depend on the policy, and is block diagonal: each `phi(s_j, a_j)`
+//! has its support inside one block of contiguous active indices (the features of action `a_j`,
+//! for the Gaussian dictionaries, which are numbered action by action). The blocks are found from
+//! the samples' supports (overlapping index ranges merged) and each is factorised once per LSPI
+//! solve by Cholesky. Each LSTDQ system is then solved by restarted GMRES on `M P^{-1}` (right
+//! preconditioning, so GMRES's residual is the true one), warm-started from the previous
+//! iteration's weights, with `M` applied through the sparse features (`Phi^T (Phi x - gamma
+//! Phi'_pi x) + ridge x`, about `6 n k` flops for `k` non-zeros per feature vector) instead of a
+//! dense `m x m` matrix.
+//!
+//! A solve is accepted when its true residual, recomputed from the sparse features, is at most
+//! [`KRYLOV_TOLERANCE`] of the scale `N ||w||_inf + ||b||_inf`, `N >= ||M||_inf` a bound computed
+//! from the features' absolute values: far tighter than the direct solver's check
+//! ([`RESIDUAL_TOLERANCE`](super::RESIDUAL_TOLERANCE)), so that the weights agree with a dense LU
+//! to about the LU's own rounding. A solve that does not reach it within
+//! [`KRYLOV_MAX_ITERATIONS`] products (or a block that is not positive definite, `ridge = 0`) is
+//! not an answer: the caller falls back to the dense LU.
+
+use faer::prelude::Solve;
+use faer::{ColMut, Mat, Side};
+
+use super::lstdq::System;
+use crate::baselines::features::sparse_dot;
+use crate::solve::gmres::{Workspace, gmres};
+
+/// Relative residual a Krylov solve must reach (see the module docs).
+pub const KRYLOV_TOLERANCE: f64 = 1e-13;
+/// Matrix-vector products allowed per LSTDQ solve before falling back to the dense LU.
+pub const KRYLOV_MAX_ITERATIONS: usize = 600;
+/// GMRES restart length.
+const RESTART: usize = 120;
+/// GMRES rounds (each from the last one's solution, with the tolerance recomputed from the new
+/// `||w||_inf`) before giving up.
+const ROUNDS: usize = 4;
+
+/// The preconditioner and the sparse features of one LSPI solve.
+pub(super) struct Krylov {
+    /// `(start, end)` of each diagonal block of `C`, in active indices.
+    blocks: Vec<(usize, usize)>,
+    /// The Cholesky factors of the blocks of `C + ridge I`.
+    factors: Vec<faer::linalg::solvers::Llt<f64>>,
+    ridge: f64,
+    gamma: f64,
+    /// GMRES's buffers, kept across the LSPI iterations.
+    workspace: Workspace,
+    /// Scratch of length `n` and `m`.
+    t: Vec<f64>,
+    z: Vec<f64>,
+    /// Products used by the solves so far.
+    pub(super) iterations: usize,
+    /// The cap on products per solve.
+    pub(super) max_iterations: usize,
+}
+
+impl Krylov {
+    /// The preconditioner of `sys`, or `None` when a block of `C + ridge I` is not positive
+    /// definite.
+    pub(super) fn new(sys: &System, ridge: f64, gamma: f64, max_iterations: usize) -> Option<Self> {
+        let m = sys.m;
+        // each sample's support [first, last], merged into disjoint ranges
+        let mut reach: Vec<usize> = (0..m).collect();
+        for phi in &sys.phi {
+            if let (Some(first), Some(last)) = (phi.first(), phi.last()) {
+                reach[first.0] = reach[first.0].max(last.0);
+            }
+        }
+        let mut blocks = Vec::new();
+        let mut start = 0;
+        let mut end = 0;
+        for (i, &r) in reach.iter().enumerate() {
+            end = end.max(r);
+            if i == end {
+                blocks.push((start, end + 1));
+                start = i + 1;
+            }
+        }
+        let mut block_of = vec![0; m];
+        for (k, &(s, e)) in blocks.iter().enumerate() {
+            block_of[s..e].iter_mut().for_each(|b| *b = k);
+        }
+        let mut grams: Vec<Mat<f64>> = blocks
+            .iter()
+            .map(|&(s, e)| Mat::<f64>::from_fn(e - s, e - s, |i, j| if i == j { ridge } else { 0.0 }))
+            .collect();
+        for phi in &sys.phi {
+            let Some(&(first, _)) = phi.first() else {
+                continue;
+            };
+            let k = block_of[first];
+            let s = blocks[k].0;
+            let g = &mut grams[k];
+            for &(q, vq) in phi {
+                let col = g.col_as_slice_mut(q - s);
+                for &(p, vp) in phi {
+                    col[p - s] += vp * vq;
+                }
+            }
+        }
+        let mut factors = Vec::with_capacity(blocks.len());
+        for g in &grams {
+            factors.push(g.llt(Side::Lower).ok()?);
+        }
+        Some(Krylov {
+            blocks,
+            factors,
+            ridge,
+            gamma,
+            workspace: Workspace::default(),
+            t: vec![0.0; sys.phi.len()],
+            z: vec![0.0; m],
+            iterations: 0,
+            max_iterations,
+        })
+    }
+
+    /// Solve `M w = b` for the greedy next actions `policy`, from the guess `w`. `None` when the
+    /// tolerance was not reached within the cap (`w` is then unspecified).
+    pub(super) fn solve(
+        &mut self,
+        sys: &System,
+        policy: &[usize],
+        num_actions: usize,
+        w: &mut [f64],
+    ) -> Option<f64> {
+        let m = sys.m;
+        let (ridge, gamma) = (self.ridge, self.gamma);
+        let next: Vec<&[(usize, f64)]> = (0..sys.phi.len())
+            .map(|j| sys.next[sys.slots[j] * num_actions + policy[j]].as_slice())
+            .collect();
+        // N >= ||M||_inf: max_p sum_j |phi_jp| (||phi_j||_1 + gamma ||phi'_j||_1) + ridge
+        let mut bound = vec![ridge; m];
+        for (phi, nx) in sys.phi.iter().zip(&next) {
+            let l1 = |v: &[(usize, f64)]| v.iter().map(|e| e.1.abs()).sum::<f64>();
+            let row = l1(phi) + gamma * l1(nx);
+            for &(p, v) in phi {
+                bound[p] += v.abs() * row;
+            }
+        }
+        let norm = bound.iter().fold(0.0f64, |a, &b| a.max(b));
+        let bmax = sys.b.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let mut t = std::mem::take(&mut self.t);
+        // out = M x
+        let apply = |x: &[f64], out: &mut [f64], t: &mut [f64]| {
+            for ((tj, phi), nx) in t.iter_mut().zip(&sys.phi).zip(&next) {
+                *tj = sparse_dot(phi, x) - gamma * sparse_dot(nx, x);
+            }
+            for (o, xi) in out.iter_mut().zip(x) {
+                *o = ridge * xi;
+            }
+            for (phi, &tj) in sys.phi.iter().zip(t.iter()) {
+                for &(p, v) in phi {
+                    out[p] += v * tj;
+                }
+            }
+        };
+        // y = P w: the guess in preconditioned coordinates
+        let mut y = vec![0.0; m];
+        {
+            for (tj, phi) in t.iter_mut().zip(&sys.phi) {
+                *tj = sparse_dot(phi, w);
+            }
+            for (yi, wi) in y.iter_mut().zip(w.iter()) {
+                *yi = ridge * wi;
+            }
+            for (phi, &tj) in sys.phi.iter().zip(t.iter()) {
+                for &(p, v) in phi {
+                    y[p] += v * tj;
+                }
+            }
+        }
+        let mut used = 0;
+        let mut result = None;
+        let mut z = std::mem::take(&mut self.z);
+        let mut workspace = std::mem::take(&mut self.workspace);
+        let (blocks, factors) = (&self.blocks, &self.factors);
+        let precondition = |x: &mut [f64]| precondition(blocks, factors, x);
+        for _ in 0..ROUNDS {
+            let wmax = w.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            let tol = KRYLOV_TOLERANCE * (norm * wmax + bmax);
+            if used >= self.max_iterations {
+                break;
+            }
+            let t_cell = std::cell::RefCell::new(&mut t);
+            let z_cell = std::cell::RefCell::new(&mut z);
+            let report = gmres(
+                |v: &[f64], out: &mut [f64]| {
+                    let mut z = z_cell.borrow_mut();
+                    z.copy_from_slice(v);
+                    precondition(&mut z);
+                    apply(&z, out, &mut t_cell.borrow_mut());
+                },
+                &sys.b,
+                &mut y,
+                tol,
+                RESTART,
+                self.max_iterations - used,
+                &mut workspace,
+            );
+            used += report.iterations;
+            w.copy_from_slice(&y);
+            precondition(w);
+            if !w.iter().all(|v| v.is_finite()) {
+                break;
+            }
+            // the true residual of w itself
+            apply(w, &mut z, &mut t);
+            let residual = z
+                .iter()
+                .zip(&sys.b)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f64, f64::max);
+            let wmax = w.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            if residual <= KRYLOV_TOLERANCE * (norm * wmax + bmax) {
+                result = Some(residual);
+                break;
+            }
+            if !report.converged && report.iterations == 0 {
+                break;
+            }
+        }
+        self.iterations += used;
+        self.workspace = workspace;
+        self.t = t;
+        self.z = z;
+        result
+    }
+}
+
+/// `x <- P^{-1} x`, block by block.
+fn precondition(
+    blocks: &[(usize, usize)],
+    factors: &[faer::linalg::solvers::Llt<f64>],
+    x: &mut [f64],
+) {
+    for (&(s, e), f) in blocks.iter().zip(factors) {
+        f.solve_in_place(ColMut::from_slice_mut(&mut x[s..e]).as_mat_mut());
+    }
+}

@@ -7,8 +7,8 @@
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use rcal::algorithms::{Apprentice, Task};
 use rcal::baselines::{
-    AldParams, FeatureKind, Features, Lspi, OneHotPairs, RelativeEntropyParams, Sample,
-    ScirlParams, ald_pairs,
+    AldParams, FeatureKind, Features, LinearSolver, Lspi, OneHotPairs, RelativeEntropyParams,
+    Sample, ScirlParams, ald_pairs,
 };
 use rcal::data::{Demonstrations, sample_trajectories};
 use rcal::env::{Garnet, GarnetParams, Highway};
@@ -95,10 +95,21 @@ fn garnets(c: &mut Criterion) {
         let x = mdp.features().view();
         let m = ald_pairs(x, na, &d, &AldParams::default()).unwrap().dim();
         let id = format!("seed{seed}_states{}_features{m}", mdp.num_states());
-        group.bench_function(BenchmarkId::from_parameter(id), |b| {
+        group.bench_function(BenchmarkId::from_parameter(&id), |b| {
             b.iter(|| {
                 let phi = ald_pairs(x, na, &d, &AldParams::default()).unwrap();
                 Lspi::default().solve(&phi, x, na, 0.99, &s).unwrap()
+            })
+        });
+        // the same LSPI by GMRES, preconditioned by the block-diagonal Phi^T Phi + ridge I
+        let krylov = Lspi {
+            solver: LinearSolver::Krylov,
+            ..Lspi::default()
+        };
+        group.bench_function(BenchmarkId::new("krylov", &id), |b| {
+            b.iter(|| {
+                let phi = ald_pairs(x, na, &d, &AldParams::default()).unwrap();
+                krylov.solve(&phi, x, na, 0.99, &s).unwrap()
             })
         });
     }

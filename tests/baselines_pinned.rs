@@ -1,10 +1,17 @@
 //! The IRL baselines' results pinned across speed-ups: the criterion `T` of a few
-//! `garnet-random --preset paper` runs of `scirl`, `re` and `lspi`, recomputed here from the
-//! experiment's own datasets and compared with the values the code before the speed-ups wrote to
-//! `runs.jsonl` (main at 5075c47, shard 2/400, `--threads 1`).
+//! `garnet-random --preset paper` runs of `scirl`, `re` and `lspi`, and of a few
+//! `garnet --preset paper` runs of `scirl` and `re`, recomputed here from the experiments' own
+//! datasets and compared with the values the code before the speed-ups wrote to `runs.jsonl`
+//! (`garnet-random`: main at 5075c47, shard 2/400, `--threads 1`; `garnet`: main at 03e3d8d,
+//! before the Woodbury update counted its rank by next state, shard 2/400, the three slowest
+//! runs of each algorithm, which are the ones whose LSPI runs on a dense system of more than 200
+//! features).
 //!
 //! The reference values come from a different build of the code, not from this test's run: a
-//! change of the policy LSPI returns moves `T` by far more than the tolerance.
+//! change of the policy LSPI returns moves `T` by far more than the tolerance. The tolerance
+//! `1e-9` is on `T` only; the weights may differ in their last bits (the Woodbury update of a
+//! different rank, or a fresh factorisation where there was an update, round differently), and
+//! every pinned `T` is in fact identical.
 
 use rcal::algorithms::{Apprentice, Task};
 use rcal::baselines::{FeatureKind, LspiParams, RelativeEntropyParams, ScirlParams};
@@ -34,6 +41,17 @@ const PINNED: &[(&str, usize, usize, usize, f64)] = &[
     ("lspi", 44, 10, 29, 0.5622648029472579),
 ];
 
+/// `(algorithm, garnet, H_E, dataset, T)` of `garnet --preset paper` runs, as main's
+/// `runs.jsonl` recorded them.
+const PINNED_GARNET: &[(&str, usize, usize, usize, f64)] = &[
+    ("scirl", 1, 400, 17, 0.6572349037943639),
+    ("scirl", 0, 400, 87, 0.6920882090397537),
+    ("scirl", 66, 200, 43, 0.7299100084373262),
+    ("re", 45, 100, 89, 0.8641766537270589),
+    ("re", 45, 100, 38, 0.8641766537270589),
+    ("re", 66, 100, 42, 0.738668400349353),
+];
+
 fn apprentice(name: &str) -> Box<dyn Apprentice> {
     // the Garnet experiments set `features = gaussian` on every Garnet
     let g = FeatureKind::Gaussian;
@@ -54,11 +72,12 @@ fn apprentice(name: &str) -> Box<dyn Apprentice> {
     }
 }
 
-#[test]
-fn garnet_random_runs_give_the_pinned_criterion() {
-    let config = ExperimentConfig::preset(ExperimentKind::GarnetRandom, Preset::Paper);
+/// The runs of `pinned` of the experiment `kind`, recomputed: the disagreements with the
+/// pinned `T`.
+fn check_pinned(kind: ExperimentKind, pinned: &[(&str, usize, usize, usize, f64)]) -> Vec<String> {
+    let config = ExperimentConfig::preset(kind, Preset::Paper);
     let env = StandardEnvironment::of(&config);
-    let mut garnets: Vec<usize> = PINNED.iter().map(|p| p.1).collect();
+    let mut garnets: Vec<usize> = pinned.iter().map(|p| p.1).collect();
     garnets.sort_unstable();
     garnets.dedup();
     let mut failures = Vec::new();
@@ -68,18 +87,30 @@ fn garnet_random_runs_give_the_pinned_criterion() {
         let expert =
             DeterministicPolicy::new(evaluator.expert().policy.clone(), mdp.num_actions()).unwrap();
         let task = Task::new(&mdp);
-        for &(name, _, h_e, d, pinned) in PINNED.iter().filter(|p| p.1 == g) {
+        for &(name, _, h_e, d, pinned) in pinned.iter().filter(|p| p.1 == g) {
             let demos = dataset(&config, &mdp, &expert, g, h_e, d).unwrap();
             let model = apprentice(name).fit(&task, &demos, &mut seeded(0)).unwrap();
             let policy = model.policy(&task).unwrap();
             let t = evaluator.criterion(policy.actions()).unwrap();
             if (t - pinned).abs() > 1e-9 {
                 failures.push(format!(
-                    "{name} garnet {g} H_E {h_e} dataset {d}: T = {t}, pinned {pinned}"
+                    "{kind:?} {name} garnet {g} H_E {h_e} dataset {d}: T = {t}, pinned {pinned}"
                 ));
             }
         }
     }
+    failures
+}
+
+#[test]
+fn garnet_random_runs_give_the_pinned_criterion() {
+    let failures = check_pinned(ExperimentKind::GarnetRandom, PINNED);
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+fn garnet_runs_give_the_pinned_criterion() {
+    let failures = check_pinned(ExperimentKind::Garnet, PINNED_GARNET);
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
@@ -94,7 +125,7 @@ fn cost_of_the_pinned_runs() {
     let config = ExperimentConfig::preset(ExperimentKind::GarnetRandom, Preset::Paper);
     let env = StandardEnvironment::of(&config);
     println!(
-        "garnet states actions H_E samples features iterations factorisations krylov ald_ms lspi_ms policy_ms lu_gflop"
+        "garnet states actions H_E samples nnz features iterations factorisations ald_ms lspi_ms policy_ms lu_gflop"
     );
     for &(name, g, h_e, d, _) in PINNED.iter().filter(|p| p.0 == "lspi") {
         let _ = name;
@@ -141,16 +172,15 @@ fn cost_of_the_pinned_runs() {
                 buf.len()
             })
             .sum();
-        println!("mean nnz {}", nnz as f64 / samples.len() as f64);
+        let nnz = nnz as f64 / samples.len() as f64;
         let m = phi.dim() as f64;
         println!(
-            "{g} {} {na} {h_e} {} {} {} {} {} {:.1} {:.1} {:.1} {:.2}",
+            "{g} {} {na} {h_e} {} {nnz:.0} {} {} {} {:.1} {:.1} {:.1} {:.2}",
             mdp.num_states(),
             samples.len(),
             phi.dim(),
             sol.iterations,
             sol.factorisations,
-            sol.krylov_iterations,
             (t1 - t0).as_secs_f64() * 1e3,
             (t2 - t1).as_secs_f64() * 1e3,
             (t3 - t2).as_secs_f64() * 1e3,

@@ -36,6 +36,9 @@ use crate::solve::gmres::{Workspace, gmres};
 pub const KRYLOV_TOLERANCE: f64 = 1e-13;
 /// Matrix-vector products allowed per LSTDQ solve before falling back to the dense LU.
 pub const KRYLOV_MAX_ITERATIONS: usize = 600;
+/// A block of `C + ridge I` with a squared Cholesky pivot below this fraction of its largest
+/// diagonal entry counts as singular.
+const SINGULAR_PIVOT: f64 = 1e-13;
 /// GMRES restart length.
 const RESTART: usize = 120;
 /// GMRES rounds (each from the last one's solution, with the tolerance recomputed from the new
@@ -89,7 +92,9 @@ impl Krylov {
         }
         let mut grams: Vec<Mat<f64>> = blocks
             .iter()
-            .map(|&(s, e)| Mat::<f64>::from_fn(e - s, e - s, |i, j| if i == j { ridge } else { 0.0 }))
+            .map(|&(s, e)| {
+                Mat::<f64>::from_fn(e - s, e - s, |i, j| if i == j { ridge } else { 0.0 })
+            })
             .collect();
         for phi in &sys.phi {
             let Some(&(first, _)) = phi.first() else {
@@ -107,7 +112,14 @@ impl Krylov {
         }
         let mut factors = Vec::with_capacity(blocks.len());
         for g in &grams {
-            factors.push(g.llt(Side::Lower).ok()?);
+            let f = g.llt(Side::Lower).ok()?;
+            // numerically singular (a pivot at rounding level): not a preconditioner
+            let l = f.L();
+            let top = (0..g.nrows()).fold(0.0f64, |a, i| a.max(g[(i, i)]));
+            if (0..g.nrows()).any(|i| l[(i, i)] * l[(i, i)] <= SINGULAR_PIVOT * top) {
+                return None;
+            }
+            factors.push(f);
         }
         Some(Krylov {
             blocks,
@@ -243,5 +255,162 @@ fn precondition(
 ) {
     for (&(s, e), f) in blocks.iter().zip(factors) {
         f.solve_in_place(ColMut::from_slice_mut(&mut x[s..e]).as_mat_mut());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use faer::Mat;
+    use ndarray::Array2;
+    use rand::Rng;
+
+    use super::*;
+    use crate::baselines::features::{Dictionary, GaussianPairs};
+    use crate::baselines::lspi::{LinearSolver, Lspi, Sample};
+    use crate::rng::seeded;
+
+    const NUM_ACTIONS: usize = 3;
+
+    /// 300 states on a 2-d grid of spacing 0.5 (so that many centres are within the kernel's
+    /// reach), Gaussian features on 60 centres per action, and 700 random samples.
+    fn problem(seed: u64) -> (Array2<f64>, GaussianPairs, Vec<Sample>) {
+        let mut rng = seeded(seed);
+        let x = Array2::from_shape_fn((300, 2), |(s, i)| {
+            0.5 * if i == 0 {
+                (s % 20) as f64
+            } else {
+                (s / 20) as f64
+            }
+        });
+        let mut d = Dictionary::new(2, NUM_ACTIONS, 1e-12).unwrap();
+        for a in 0..NUM_ACTIONS {
+            for _ in 0..60 {
+                let s = rng.random_range(0..300);
+                d.push(a, &x.row(s).to_vec()).unwrap();
+            }
+        }
+        let samples = (0..700)
+            .map(|_| Sample {
+                state: rng.random_range(0..300),
+                action: rng.random_range(0..NUM_ACTIONS),
+                next_state: rng.random_range(0..300),
+                reward: rng.random_range(-1.0..1.0),
+            })
+            .collect();
+        (x, GaussianPairs { dictionary: d }, samples)
+    }
+
+    /// `M = ridge I + sum_j phi_j (phi_j - gamma phi'_j)^T`, dense, from its definition.
+    fn dense_m(sys: &System, policy: &[usize], ridge: f64, gamma: f64) -> Mat<f64> {
+        let mut a = Mat::<f64>::zeros(sys.m, sys.m);
+        for (j, phi) in sys.phi.iter().enumerate() {
+            let next = &sys.next[sys.slots[j] * NUM_ACTIONS + policy[j]];
+            for &(p, vp) in phi {
+                for &(q, vq) in phi {
+                    a[(p, q)] += vp * vq;
+                }
+                for &(q, vq) in next {
+                    a[(p, q)] -= gamma * vp * vq;
+                }
+            }
+        }
+        for i in 0..sys.m {
+            a[(i, i)] += ridge;
+        }
+        a
+    }
+
+    #[test]
+    fn gmres_matches_a_dense_lu_on_a_random_system() {
+        let (x, phi, samples) = problem(3);
+        let lspi = Lspi::default();
+        let sys = System::assemble(&lspi, &phi, x.view(), NUM_ACTIONS, &samples).unwrap();
+        assert!(sys.m > 150, "{}", sys.m);
+        let mut rng = seeded(5);
+        for gamma in [0.9, 0.99] {
+            let policy: Vec<usize> = (0..samples.len())
+                .map(|_| rng.random_range(0..NUM_ACTIONS))
+                .collect();
+            let mut k = Krylov::new(&sys, lspi.ridge, gamma, KRYLOV_MAX_ITERATIONS).unwrap();
+            // several blocks (one per action at least): the preconditioner is not M itself
+            assert!(k.blocks.len() >= NUM_ACTIONS, "{:?}", k.blocks);
+            let mut w = vec![0.0; sys.m];
+            let residual = k.solve(&sys, &policy, NUM_ACTIONS, &mut w).unwrap();
+            let m = dense_m(&sys, &policy, lspi.ridge, gamma);
+            let rhs = Mat::from_fn(sys.m, 1, |i, _| sys.b[i]);
+            let direct = m.partial_piv_lu().solve(&rhs);
+            let scale = (0..sys.m).fold(0.0f64, |a, i| a.max(direct[(i, 0)].abs()));
+            let diff = (0..sys.m).fold(0.0f64, |a, i| a.max((w[i] - direct[(i, 0)]).abs()));
+            assert!(
+                diff <= 1e-9 * scale,
+                "gamma {gamma}: {diff:e} against {scale:e}"
+            );
+            // the residual it reports is the true one, within its tolerance
+            let mw = &m * faer::ColRef::from_slice(&w);
+            let true_res = (0..sys.m).fold(0.0f64, |a, i| a.max((mw[i] - sys.b[i]).abs()));
+            assert!(
+                (true_res - residual).abs() <= 1e-12 * scale.max(1.0),
+                "{true_res:e} {residual:e}"
+            );
+            assert!(k.iterations > 1 && k.iterations < KRYLOV_MAX_ITERATIONS);
+        }
+    }
+
+    #[test]
+    fn a_solve_that_does_not_converge_is_not_an_answer() {
+        let (x, phi, samples) = problem(4);
+        let lspi = Lspi::default();
+        let sys = System::assemble(&lspi, &phi, x.view(), NUM_ACTIONS, &samples).unwrap();
+        let policy = vec![1; samples.len()];
+        let mut k = Krylov::new(&sys, lspi.ridge, 0.99, 2).unwrap();
+        let mut w = vec![0.0; sys.m];
+        assert!(k.solve(&sys, &policy, NUM_ACTIONS, &mut w).is_none());
+        // LSPI falls back to the dense LU: with a cap of 2 products, the Krylov solver's LSPI is
+        // the dense solver's, bit for bit
+        let krylov = Lspi {
+            solver: LinearSolver::Krylov,
+            ..Lspi::default()
+        };
+        let dense = Lspi {
+            solver: LinearSolver::Dense,
+            ..Lspi::default()
+        };
+        let capped = krylov
+            .solve_capped(&phi, x.view(), NUM_ACTIONS, 0.99, &samples, 2)
+            .unwrap();
+        let direct = dense
+            .solve(&phi, x.view(), NUM_ACTIONS, 0.99, &samples)
+            .unwrap();
+        assert_eq!(capped.weights, direct.weights);
+        assert_eq!(capped.factorisations, direct.factorisations);
+        assert!(direct.factorisations >= 1);
+        assert!(capped.krylov_iterations >= 1 && direct.krylov_iterations == 0);
+        // without the cap, the same policy iteration by GMRES alone: the same greedy actions
+        // and weights within the LU's rounding
+        let free = krylov
+            .solve(&phi, x.view(), NUM_ACTIONS, 0.99, &samples)
+            .unwrap();
+        assert_eq!(free.factorisations, 0);
+        assert_eq!(free.iterations, direct.iterations);
+        let scale = direct.weights.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        for (a, b) in free.weights.iter().zip(&direct.weights) {
+            assert!((a - b).abs() <= 1e-9 * scale, "{a} {b}");
+        }
+    }
+
+    #[test]
+    fn a_singular_block_is_refused() {
+        // ridge 0 and a centre of action 0 given twice: two equal columns in C's first block
+        let (x, mut phi, samples) = problem(6);
+        let c0 = phi.dictionary.centre(0).0.to_vec();
+        phi.dictionary.push(0, &c0).unwrap();
+        let lspi = Lspi {
+            ridge: 0.0,
+            ..Lspi::default()
+        };
+        let sys = System::assemble(&lspi, &phi, x.view(), NUM_ACTIONS, &samples).unwrap();
+        assert!(Krylov::new(&sys, 0.0, 0.99, KRYLOV_MAX_ITERATIONS).is_none());
+        // with a ridge, the same blocks are positive definite
+        assert!(Krylov::new(&sys, 0.1, 0.99, KRYLOV_MAX_ITERATIONS).is_some());
     }
 }

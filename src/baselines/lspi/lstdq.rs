@@ -28,6 +28,8 @@ pub(super) struct System {
     pub(super) num_slots: usize,
     /// The samples of each slot, in order.
     pub(super) members: Vec<Vec<usize>>,
+    /// `0, 1, ..., n - 1`.
+    pub(super) sample_ids: Vec<usize>,
     /// The action of each sample.
     pub(super) actions: Vec<usize>,
     /// `b = sum_j phi(s_j, a_j) r_j`, in active indices.
@@ -132,6 +134,7 @@ impl System {
             slots,
             num_slots: slot_of.len(),
             members,
+            sample_ids: (0..samples.len()).collect(),
             actions: samples.iter().map(|s| s.action).collect(),
             b,
             active,

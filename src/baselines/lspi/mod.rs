@@ -237,6 +237,8 @@ impl Lspi {
             LinearSolver::Krylov => (true, true),
             LinearSolver::Auto => (sys.m <= DENSE_MAX_SMALL || filled(), false),
         };
+        // one-hot features (one non-zero per feature vector) keep the per-sample Woodbury update
+        let one_hot = sys.phi.iter().all(|p| p.len() <= 1);
         let mut krylov = if iterative {
             Krylov::new(&sys, self.ridge, gamma, krylov_cap)
         } else {
@@ -314,7 +316,8 @@ impl Lspi {
             let w_new = if let Some(x) = iterated {
                 x
             } else if dense {
-                let d = dense_state.get_or_insert_with(|| Dense::new(sys.m, samples.len()));
+                let d =
+                    dense_state.get_or_insert_with(|| Dense::new(sys.m, samples.len(), !one_hot));
                 sys.update_dense(&mut d.a, &policy, &new_policy, num_actions, gamma);
                 let before = d.factorisations;
                 let w = d.solve(&sys, &new_policy, num_actions, gamma, self.ridge, iteration)?;

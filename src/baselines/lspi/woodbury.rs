@@ -47,6 +47,10 @@ pub(super) struct Dense {
     z: std::collections::HashMap<usize, Vec<f64>>,
     /// Factorisations done.
     pub(super) factorisations: usize,
+    /// Whether the update's columns are next states (`u_{s'}`), else samples (`phi_j`, one
+    /// column per sample whose greedy next action changed: one-hot features, whose results
+    /// stay those of the per-sample update bit for bit).
+    by_next_state: bool,
 }
 
 /// The Woodbury update is used while at most this fraction of the features' count of distinct
@@ -54,7 +58,8 @@ pub(super) struct Dense {
 pub const WOODBURY_MAX_RANK: f64 = 0.25;
 
 impl Dense {
-    pub(super) fn new(m: usize, n: usize) -> Self {
+    /// The system of `m` features and `n` samples; `by_next_state` chooses the update's columns.
+    pub(super) fn new(m: usize, n: usize, by_next_state: bool) -> Self {
         Dense {
             a: Mat::zeros(m, m),
             lu: Mat::zeros(m, m),
@@ -65,6 +70,16 @@ impl Dense {
             y: Vec::new(),
             z: Default::default(),
             factorisations: 0,
+            by_next_state,
+        }
+    }
+
+    /// The samples of the update's column `unit`: a next state's, or the sample `unit`.
+    fn samples_of<'s>(&self, sys: &'s System, unit: usize) -> &'s [usize] {
+        if self.by_next_state {
+            &sys.members[unit]
+        } else {
+            std::slice::from_ref(&sys.sample_ids[unit])
         }
     }
 
@@ -140,7 +155,7 @@ impl Dense {
             let mut cols = Mat::<f64>::zeros(m, fresh.len());
             for (k, &slot) in fresh.iter().enumerate() {
                 let col = cols.col_as_slice_mut(k);
-                for &j in &sys.members[slot] {
+                for &j in self.samples_of(sys, slot) {
                     for &(p, v) in &sys.phi[j] {
                         col[p] += v;
                     }
@@ -154,8 +169,8 @@ impl Dense {
         let r = changed.len();
         // delta_{s'} = -gamma (phi'_new - phi'_base), sparse
         let delta = |slot: usize| -> Vec<(usize, f64)> {
-            let j = sys.members[slot][0];
-            let k = slot * num_actions;
+            let j = self.samples_of(sys, slot)[0];
+            let k = sys.slots[j] * num_actions;
             let mut d: Vec<(usize, f64)> = sys.next[k + policy[j]]
                 .iter()
                 .map(|&(i, v)| (i, -gamma * v))
@@ -234,10 +249,15 @@ impl Dense {
                 .fold(0.0f64, f64::max)
         };
         if self.has_base {
-            // the next states (slots) whose greedy action differs from the base's
-            let changed: Vec<usize> = (0..sys.num_slots)
+            // the next states (slots), or samples, whose greedy action differs from the base's
+            let units = if self.by_next_state {
+                sys.num_slots
+            } else {
+                policy.len()
+            };
+            let changed: Vec<usize> = (0..units)
                 .filter(|&k| {
-                    let j = sys.members[k][0];
+                    let j = self.samples_of(sys, k)[0];
                     policy[j] != self.base_policy[j]
                 })
                 .collect();

@@ -24,10 +24,27 @@
 //! iterations and updated only for the samples whose greedy next action changed, the outer
 //! products batched by (action, next action) into dense products when their supports overlap
 //! (the Gaussian features of one action are contiguous). Later iterations change `A` by a
-//! low-rank term (one rank per sample whose greedy next action changed), so they reuse the LU
-//! factors of an earlier iteration through the Woodbury identity while few samples changed,
-//! and factorise afresh otherwise; every solution passes a residual check against the current
-//! `A` (a Woodbury solution that fails it is recomputed by a fresh LU).
+//! low-rank term, so they reuse the LU factors of an earlier iteration through the Woodbury
+//! identity while the rank is at most [`WOODBURY_MAX_RANK`] of the features, and factorise
+//! afresh otherwise; every solution passes a residual check against the current `A` (a Woodbury
+//! solution that fails it is recomputed by a fresh LU). The greedy action is a function of the
+//! next state, so the samples that lead to one next state change together: with features of
+//! more than one non-zero (Gaussian), the update has one rank per next state whose greedy
+//! action changed (its samples' `phi` summed), at most the number of distinct next states (70 on
+//! a 70-state Garnet, against one per changed sample before: 5 to 29 factorisations per LSPI on
+//! the Garnets became 1 to 3, with the same greedy policies). One-hot features keep one rank per
+//! changed sample, so that their results stay those of earlier versions bit for bit.
+//!
+//! [`LinearSolver::Krylov`] (opt-in) solves each system by restarted GMRES instead, on
+//! `M P^{-1}` with `M = A + ridge I = P - gamma Phi^T Phi'_pi` and the policy-free
+//! `P = Phi^T Phi + ridge I`, block diagonal by action and factorised once per LSPI by Cholesky,
+//! `M` applied through the sparse features, warm-started from the previous weights, to a
+//! relative residual of [`KRYLOV_TOLERANCE`] (far below the direct solver's check), falling back
+//! to the dense LU when it does not get there within [`KRYLOV_MAX_ITERATIONS`] products. On the
+//! Garnets (about 800 features, 130 non-zeros per feature vector, `gamma = 0.99`) it needs about
+//! 70 products per LSPI iteration and is slower than the direct path (see the README), so it is
+//! not the default; it gives the same policies, and its cost grows with the non-zeros rather
+//! than with `m^3`.
 //!
 //! The policy determines the system: a greedy policy seen at an earlier iteration `j` gives
 //! `w_j` again, and the iterates cycle from there. LSPI detects this and returns what the
@@ -39,7 +56,7 @@
 //! This file holds the parameters and the policy-iteration loop; `lstdq.rs` the system (the
 //! samples' sparse features in active indices, `b`, the outer-product updates of the dense `A`);
 //! `woodbury.rs` the dense LU and its reuse through the Woodbury identity; `sparse_lu.rs` the
-//! sparse LU.
+//! sparse LU; `krylov.rs` the preconditioned GMRES.
 //!
 //! ## References
 //! - M. G. Lagoudakis, R. Parr. Least-squares policy iteration. *Journal of Machine Learning

@@ -186,8 +186,7 @@ impl System {
         iterations: usize,
         converged: bool,
         last_change: f64,
-        factorisations: usize,
-        krylov_iterations: usize,
+        (factorisations, krylov_iterations): (usize, usize),
     ) -> LspiSolution {
         let mut weights = vec![0.0; dim];
         for (&i, &v) in self.active.iter().zip(w) {

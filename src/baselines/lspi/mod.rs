@@ -109,11 +109,8 @@ pub struct Lspi {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum LinearSolver {
-    /// [`Krylov`](LinearSolver::Krylov) when `A` fills more than [`DENSE_FRACTION`] of its
-    /// entries, has more than [`DENSE_MAX_SMALL`] rows and the feature vectors have more than
-    /// one non-zero (Gaussian features); else dense when `A` fills more than
-    /// [`DENSE_FRACTION`] of its entries or has at most [`DENSE_MAX_SMALL`] rows, sparse
-    /// otherwise. The default.
+    /// Dense when `A` fills more than [`DENSE_FRACTION`] of its entries or has at most
+    /// [`DENSE_MAX_SMALL`] rows, sparse otherwise. The default.
     #[default]
     Auto,
     /// Dense LU with partial pivoting.
@@ -121,7 +118,7 @@ pub enum LinearSolver {
     /// Sparse LU.
     Sparse,
     /// GMRES preconditioned by the block-diagonal `Phi^T Phi + ridge I`, falling back to the
-    /// dense LU when it does not converge.
+    /// dense LU when it does not converge (opt-in: slower than the dense LU on the Garnets).
     Krylov,
 }
 
@@ -299,8 +296,7 @@ impl Lspi {
                         iteration,
                         true,
                         wrap,
-                        factorisations,
-                        krylov_iterations,
+                        (factorisations, krylov_iterations),
                     ));
                 }
                 // the changes inside the cycle were all seen (and were not below the
@@ -314,8 +310,7 @@ impl Lspi {
                     last,
                     false,
                     change,
-                    factorisations,
-                    krylov_iterations,
+                    (factorisations, krylov_iterations),
                 ));
             }
             let new_policy: Vec<usize> = sys.slots.iter().map(|&k| greedy[k]).collect();
@@ -356,8 +351,7 @@ impl Lspi {
                     iteration,
                     true,
                     last_change,
-                    factorisations,
-                    krylov_iterations,
+                    (factorisations, krylov_iterations),
                 ));
             }
             history.push((greedy, w.clone()));
@@ -368,8 +362,7 @@ impl Lspi {
             self.max_iterations,
             false,
             last_change,
-            factorisations,
-            krylov_iterations,
+            (factorisations, krylov_iterations),
         ))
     }
 }

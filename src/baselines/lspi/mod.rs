@@ -24,10 +24,27 @@
 //! iterations and updated only for the samples whose greedy next action changed, the outer
 //! products batched by (action, next action) into dense products when their supports overlap
 //! (the Gaussian features of one action are contiguous). Later iterations change `A` by a
-//! low-rank term (one rank per sample whose greedy next action changed), so they reuse the LU
-//! factors of an earlier iteration through the Woodbury identity while few samples changed,
-//! and factorise afresh otherwise; every solution passes a residual check against the current
-//! `A` (a Woodbury solution that fails it is recomputed by a fresh LU).
+//! low-rank term, so they reuse the LU factors of an earlier iteration through the Woodbury
+//! identity while the rank is at most [`WOODBURY_MAX_RANK`] of the features, and factorise
+//! afresh otherwise; every solution passes a residual check against the current `A` (a Woodbury
+//! solution that fails it is recomputed by a fresh LU). The greedy action is a function of the
+//! next state, so the samples that lead to one next state change together: with features of
+//! more than one non-zero (Gaussian), the update has one rank per next state whose greedy
+//! action changed (its samples' `phi` summed), at most the number of distinct next states (70 on
+//! a 70-state Garnet, against one per changed sample before: 5 to 29 factorisations per LSPI on
+//! the Garnets became 1 to 3, with the same greedy policies). One-hot features keep one rank per
+//! changed sample, so that their results stay those of earlier versions bit for bit.
+//!
+//! [`LinearSolver::Krylov`] (opt-in) solves each system by restarted GMRES instead, on
+//! `M P^{-1}` with `M = A + ridge I = P - gamma Phi^T Phi'_pi` and the policy-free
+//! `P = Phi^T Phi + ridge I`, block diagonal by action and factorised once per LSPI by Cholesky,
+//! `M` applied through the sparse features, warm-started from the previous weights, to a
+//! relative residual of [`KRYLOV_TOLERANCE`] (far below the direct solver's check), falling back
+//! to the dense LU when it does not get there within [`KRYLOV_MAX_ITERATIONS`] products. On the
+//! Garnets (about 800 features, 130 non-zeros per feature vector, `gamma = 0.99`) it needs about
+//! 70 products per LSPI iteration and is slower than the direct path (see the README), so it is
+//! not the default; it gives the same policies, and its cost grows with the non-zeros rather
+//! than with `m^3`.
 //!
 //! The policy determines the system: a greedy policy seen at an earlier iteration `j` gives
 //! `w_j` again, and the iterates cycle from there. LSPI detects this and returns what the
@@ -39,12 +56,13 @@
 //! This file holds the parameters and the policy-iteration loop; `lstdq.rs` the system (the
 //! samples' sparse features in active indices, `b`, the outer-product updates of the dense `A`);
 //! `woodbury.rs` the dense LU and its reuse through the Woodbury identity; `sparse_lu.rs` the
-//! sparse LU.
+//! sparse LU; `krylov.rs` the preconditioned GMRES.
 //!
 //! ## References
 //! - M. G. Lagoudakis, R. Parr. Least-squares policy iteration. *Journal of Machine Learning
 //!   Research* 4, 2003.
 
+mod krylov;
 mod lstdq;
 mod sparse_lu;
 mod woodbury;
@@ -58,9 +76,11 @@ use crate::base::argmax_lowest;
 use crate::data::{DataError, check_transition};
 use crate::error::Result;
 use crate::params::{self, ParamError, ParamGuard};
+use krylov::Krylov;
 use lstdq::System;
 use woodbury::Dense;
 
+pub use krylov::{KRYLOV_MAX_ITERATIONS, KRYLOV_TOLERANCE};
 pub use woodbury::WOODBURY_MAX_RANK;
 
 /// Density of `A` above which the dense LU is used.
@@ -85,7 +105,7 @@ pub struct Lspi {
     pub solver: LinearSolver,
 }
 
-/// Which LU factorisation LSTDQ uses.
+/// How LSTDQ solves its systems.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum LinearSolver {
@@ -97,6 +117,9 @@ pub enum LinearSolver {
     Dense,
     /// Sparse LU.
     Sparse,
+    /// GMRES preconditioned by the block-diagonal `Phi^T Phi + ridge I`, falling back to the
+    /// dense LU when it does not converge (opt-in: slower than the dense LU on the Garnets).
+    Krylov,
 }
 
 impl Default for Lspi {
@@ -143,9 +166,11 @@ pub struct LspiSolution {
     pub converged: bool,
     /// The last change `||w' - w||_2`.
     pub last_change: f64,
-    /// LU factorisations done: the other iterations were solved by a low-rank (Woodbury) update
-    /// of an earlier factorisation, or needed no solve.
+    /// LU factorisations done: the other iterations were solved by GMRES, by a low-rank
+    /// (Woodbury) update of an earlier factorisation, or needed no solve.
     pub factorisations: usize,
+    /// Matrix-vector products of the GMRES solves (0 when every solve was direct).
+    pub krylov_iterations: usize,
 }
 
 impl Lspi {
@@ -158,6 +183,26 @@ impl Lspi {
         num_actions: usize,
         gamma: f64,
         samples: &[Sample],
+    ) -> Result<LspiSolution> {
+        self.solve_capped(
+            features,
+            state_features,
+            num_actions,
+            gamma,
+            samples,
+            KRYLOV_MAX_ITERATIONS,
+        )
+    }
+
+    /// [`Lspi::solve`] with a cap of `krylov_cap` products per GMRES solve.
+    fn solve_capped(
+        &self,
+        features: &dyn Features,
+        state_features: ArrayView2<'_, f64>,
+        num_actions: usize,
+        gamma: f64,
+        samples: &[Sample],
+        krylov_cap: usize,
     ) -> Result<LspiSolution> {
         self.check()?;
         params::discount("gamma", gamma)?;
@@ -186,27 +231,36 @@ impl Lspi {
             }
         }
         let sys = System::assemble(self, features, state_features, num_actions, samples)?;
-        let dense = match self.solver {
-            LinearSolver::Dense => true,
-            LinearSolver::Sparse => false,
-            LinearSolver::Auto => {
-                sys.m <= DENSE_MAX_SMALL || {
-                    let est: usize = (0..samples.len())
-                        .map(|j| {
-                            let k = sys.slots[j] * num_actions;
-                            let widest = sys.next[k..k + num_actions]
-                                .iter()
-                                .map(Vec::len)
-                                .max()
-                                .unwrap_or(0);
-                            sys.phi[j].len() * (sys.phi[j].len() + widest)
-                        })
-                        .sum();
-                    est as f64 > DENSE_FRACTION * (sys.m as f64) * (sys.m as f64)
-                }
-            }
+        let filled = || {
+            let est: usize = (0..samples.len())
+                .map(|j| {
+                    let k = sys.slots[j] * num_actions;
+                    let widest = sys.next[k..k + num_actions]
+                        .iter()
+                        .map(Vec::len)
+                        .max()
+                        .unwrap_or(0);
+                    sys.phi[j].len() * (sys.phi[j].len() + widest)
+                })
+                .sum();
+            est as f64 > DENSE_FRACTION * (sys.m as f64) * (sys.m as f64)
         };
+        let (dense, iterative) = match self.solver {
+            LinearSolver::Dense => (true, false),
+            LinearSolver::Sparse => (false, false),
+            LinearSolver::Krylov => (true, true),
+            LinearSolver::Auto => (sys.m <= DENSE_MAX_SMALL || filled(), false),
+        };
+        // one-hot features (one non-zero per feature vector) keep the per-sample Woodbury update
+        let one_hot = sys.phi.iter().all(|p| p.len() <= 1);
+        let mut krylov = if iterative {
+            Krylov::new(&sys, self.ridge, gamma, krylov_cap)
+        } else {
+            None
+        };
+        let mut krylov_iterations = 0;
         let mut w = vec![0.0; sys.m];
+        // the greedy next action of each sample that the dense `A` was assembled for
         let mut policy = vec![usize::MAX; samples.len()];
         let mut dense_state: Option<Dense> = None;
         let mut scores = vec![0.0; num_actions];
@@ -242,7 +296,7 @@ impl Lspi {
                         iteration,
                         true,
                         wrap,
-                        factorisations,
+                        (factorisations, krylov_iterations),
                     ));
                 }
                 // the changes inside the cycle were all seen (and were not below the
@@ -256,12 +310,26 @@ impl Lspi {
                     last,
                     false,
                     change,
-                    factorisations,
+                    (factorisations, krylov_iterations),
                 ));
             }
             let new_policy: Vec<usize> = sys.slots.iter().map(|&k| greedy[k]).collect();
-            let w_new = if dense {
-                let d = dense_state.get_or_insert_with(|| Dense::new(sys.m, samples.len()));
+            let iterated = krylov.as_mut().and_then(|k| {
+                let mut x = w.clone();
+                let before = k.iterations;
+                let done = k.solve(&sys, &new_policy, num_actions, &mut x).is_some();
+                krylov_iterations += k.iterations - before;
+                done.then_some(x)
+            });
+            if iterated.is_none() {
+                // the direct LU from here on
+                krylov = None;
+            }
+            let w_new = if let Some(x) = iterated {
+                x
+            } else if dense {
+                let d =
+                    dense_state.get_or_insert_with(|| Dense::new(sys.m, samples.len(), !one_hot));
                 sys.update_dense(&mut d.a, &policy, &new_policy, num_actions, gamma);
                 let before = d.factorisations;
                 let w = d.solve(&sys, &new_policy, num_actions, gamma, self.ridge, iteration)?;
@@ -271,7 +339,9 @@ impl Lspi {
                 factorisations += 1;
                 self.solve_sparse(&sys, &new_policy, num_actions, gamma, iteration)?
             };
-            policy = new_policy;
+            if krylov.is_none() {
+                policy = new_policy;
+            }
             last_change = distance(&w_new, &w);
             w = w_new;
             if last_change < self.tolerance {
@@ -281,7 +351,7 @@ impl Lspi {
                     iteration,
                     true,
                     last_change,
-                    factorisations,
+                    (factorisations, krylov_iterations),
                 ));
             }
             history.push((greedy, w.clone()));
@@ -292,7 +362,7 @@ impl Lspi {
             self.max_iterations,
             false,
             last_change,
-            factorisations,
+            (factorisations, krylov_iterations),
         ))
     }
 }

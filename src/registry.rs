@@ -1,7 +1,8 @@
 //! The open registry: every component and algorithm looked up by name, built-ins and yours alike.
 //!
 //! A [`Registry`] maps names to apprentices (`"rcal"`, `"boosted"`, `"tree"`, `"scirl"`, `"re"`,
-//! `"lspi"`), and, for the boosters, to weak learners, margins and regularisers. It starts with
+//! `"lspi"`), and, for the boosters, to weak learners, margins, regularisers and step schedules
+//! (`steps`). It starts with
 //! the built-ins ([`Registry::builtin`]) and user code extends it:
 //!
 //! ```
@@ -40,9 +41,13 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 use serde_json::{Map, Value};
 
-use crate::algorithms::{BoostLearner, Rcal, RcalParams, TreeClassifier, Typed, builtin};
+use crate::algorithms::{
+    BoostLearner, POWER_DECAY, Rcal, RcalParams, TreeClassifier, Typed, builtin,
+};
 use crate::baselines::{LspiParams, RelativeEntropyParams, ScirlParams};
-use crate::boosting::{Margin, NoRegularizer, Regularizer, RewardSparsity, UnitMargin, ZeroMargin};
+use crate::boosting::{
+    Margin, NoRegularizer, Regularizer, RewardSparsity, StepSize, UnitMargin, ZeroMargin,
+};
 use crate::error::{Error, Result};
 use crate::learners::WeakLearner;
 use crate::model::{Apprentice, parse_params};
@@ -78,7 +83,19 @@ enum LearnerEntry {
     User(Component<dyn BoostLearner>),
 }
 
-/// Names to apprentices, weak learners, margins and regularisers; see the [module docs](self).
+/// A step-schedule entry: the built-in `power-decay` (its options are [`RcalParams`]'
+/// `step_scale` and `step_exponent`) or a user type (its own options).
+#[derive(Clone)]
+enum StepsEntry {
+    PowerDecay,
+    User(Component<dyn StepSize>),
+}
+
+/// The [`RcalParams`] fields that are the options of the built-in `power-decay` schedule.
+const POWER_DECAY_OPTIONS: [&str; 2] = ["step_scale", "step_exponent"];
+
+/// Names to apprentices, weak learners, margins, regularisers and step schedules; see the
+/// [module docs](self).
 #[derive(Clone)]
 pub struct Registry {
     apprentices: BTreeMap<String, ApprenticeFactory>,
@@ -87,6 +104,7 @@ pub struct Registry {
     learners: BTreeMap<String, LearnerEntry>,
     margins: BTreeMap<String, Component<dyn Margin>>,
     regularizers: BTreeMap<String, Component<dyn Regularizer>>,
+    steps: BTreeMap<String, StepsEntry>,
 }
 
 impl std::fmt::Debug for Registry {
@@ -99,6 +117,7 @@ impl std::fmt::Debug for Registry {
                 "regularizers",
                 &self.regularizers.keys().collect::<Vec<_>>(),
             )
+            .field("steps", &self.steps.keys().collect::<Vec<_>>())
             .finish()
     }
 }
@@ -151,12 +170,14 @@ impl Registry {
             learners: BTreeMap::new(),
             margins: BTreeMap::new(),
             regularizers: BTreeMap::new(),
+            steps: BTreeMap::new(),
         }
     }
 
     /// The built-ins: apprentices `rcal`, `boosted`, `tree`, `scirl`, `re`, `lspi`; learners
     /// `tree`, `stump`, `regression-tree`, `linear`, `tabular`; margins `unit`, `zero`;
-    /// regularisers `reward-sparsity`, `none`.
+    /// regularisers `reward-sparsity`, `none`; step schedules `power-decay` (the default, with
+    /// `step_scale` and `step_exponent`).
     pub fn builtin() -> Self {
         let mut r = Registry::empty();
         r.apprentice("rcal", |reg, o| Ok(Box::new(reg.rcal("rcal", o)?)));
@@ -186,6 +207,7 @@ impl Registry {
         r.margin::<ZeroMargin>("zero");
         r.regularizer::<RewardSparsity>("reward-sparsity");
         r.regularizer::<NoRegularizer>("none");
+        r.steps.insert(POWER_DECAY.into(), StepsEntry::PowerDecay);
         r
     }
 
@@ -270,6 +292,27 @@ impl Registry {
         self
     }
 
+    /// Register (or replace) the step schedule `name` of the boosters, chosen with
+    /// `steps = name` (type `S`, its fields its options, set and swept by name).
+    pub fn steps<S>(&mut self, name: &str) -> &mut Self
+    where
+        S: StepSize + Serialize + DeserializeOwned + Default + 'static,
+    {
+        let owned = name.to_string();
+        let make: Make<dyn StepSize> = Arc::new(move |opts| {
+            let (s, reported) = make_component::<S>("steps", &owned, opts)?;
+            Ok((Arc::new(s) as Arc<dyn StepSize>, reported))
+        });
+        self.steps.insert(
+            name.into(),
+            StepsEntry::User(Component {
+                keys: keys_of::<S>(),
+                make,
+            }),
+        );
+        self
+    }
+
     /// The apprentices' names, in registration order (the built-ins first).
     pub fn apprentices(&self) -> Vec<&str> {
         self.order.iter().map(String::as_str).collect()
@@ -288,6 +331,11 @@ impl Registry {
     /// The regularisers' names, sorted.
     pub fn regularizers(&self) -> Vec<&str> {
         self.regularizers.keys().map(String::as_str).collect()
+    }
+
+    /// The step schedules' names, sorted.
+    pub fn schedules(&self) -> Vec<&str> {
+        self.steps.keys().map(String::as_str).collect()
     }
 
     /// Make the apprentice `name` with its default parameters, overridden by `overrides` (a
@@ -325,6 +373,13 @@ impl Registry {
                 .filter(|(_, c)| keyed(&c.keys))
                 .map(|(n, _)| ("regularizer", n)),
         );
+        for (name, entry) in &self.steps {
+            if let StepsEntry::User(c) = entry
+                && keyed(&c.keys)
+            {
+                owners.push(("steps", name));
+            }
+        }
         if owners.is_empty() {
             return String::new();
         }
@@ -340,7 +395,9 @@ impl Registry {
     /// The booster `name` (`"rcal"`, or `"boosted"`, which refuses a non-zero `lambda`) from
     /// `overrides` of [`RcalParams`] and of its parts' options.
     pub fn rcal(&self, name: &str, overrides: &Map<String, Value>) -> Result<Rcal> {
-        let own = keys_of::<RcalParams>();
+        // `steps` is not serialised at its default, so it is added by hand
+        let mut own = keys_of::<RcalParams>();
+        own.push("steps".into());
         let (mine, rest): (Map<_, _>, Map<_, _>) = overrides
             .iter()
             .map(|(k, v)| (k.clone(), v.clone()))
@@ -377,18 +434,27 @@ impl Registry {
             .learners
             .get(&params.learner)
             .ok_or_else(|| unknown("learner", &params.learner, self.learners()))?;
+        let steps = self
+            .steps
+            .get(&params.steps)
+            .ok_or_else(|| unknown("steps", &params.steps, self.schedules()))?;
         // route the other keys to the part that has them
         let learner_keys: &[String] = match learner {
             LearnerEntry::Builtin(_) => &[],
             LearnerEntry::User(c) => &c.keys,
         };
-        let (mut lo, mut mo, mut ro) = (Map::new(), Map::new(), Map::new());
+        let steps_keys: &[String] = match steps {
+            StepsEntry::PowerDecay => &[],
+            StepsEntry::User(c) => &c.keys,
+        };
+        let (mut lo, mut mo, mut ro, mut so) = (Map::new(), Map::new(), Map::new(), Map::new());
         for (k, v) in rest {
             let mut claimed = false;
             for (keys, opts) in [
                 (learner_keys, &mut lo),
                 (&margin.keys[..], &mut mo),
                 (&regularizer.keys[..], &mut ro),
+                (steps_keys, &mut so),
             ] {
                 if keys.contains(&k) {
                     opts.insert(k.clone(), v.clone());
@@ -398,10 +464,11 @@ impl Registry {
             if !claimed {
                 return Err(Error::Other(format!(
                     "algorithm `{name}`: parameter `{k}`: unknown field `{k}` (not a parameter of \
-                     `{name}`, of learner `{}`, margin `{}` or regularizer `{}`){}",
+                     `{name}`, of learner `{}`, margin `{}`, regularizer `{}` or steps `{}`){}",
                     params.learner,
                     params.margin,
                     params.regularizer,
+                    params.steps,
                     self.owner_hint(&k)
                 )));
             }
@@ -427,7 +494,36 @@ impl Registry {
             Ok(Value::Object(m)) => m,
             _ => Map::new(),
         };
-        for opts in [learner_options, margin_options, regularizer_options] {
+        let (steps, steps_options): (Arc<dyn StepSize>, _) = match steps {
+            StepsEntry::PowerDecay => {
+                // reported (so that the plan knows `steps` as a parameter), though not saved
+                // in models (see `RcalParams::steps`)
+                reported.insert("steps".into(), POWER_DECAY.into());
+                (Arc::new(resolved.power_decay()), Map::new())
+            }
+            StepsEntry::User(c) => {
+                // `step_scale` and `step_exponent` are `power-decay`'s: refused when set, and
+                // not reported, for another schedule
+                for key in POWER_DECAY_OPTIONS {
+                    if let Some(v) = mine.get(key) {
+                        return Err(ParamError::new(
+                            key,
+                            v,
+                            format!("does not apply to steps `{}`", params.steps),
+                        )
+                        .into());
+                    }
+                    reported.remove(key);
+                }
+                (c.make)(&so)?
+            }
+        };
+        for opts in [
+            learner_options,
+            margin_options,
+            regularizer_options,
+            steps_options,
+        ] {
             reported.extend(opts);
         }
         Ok(Rcal::from_parts(
@@ -436,6 +532,7 @@ impl Registry {
             learner,
             margin,
             regularizer,
+            steps,
             Value::Object(reported),
         ))
     }
@@ -475,6 +572,7 @@ mod tests {
         );
         assert_eq!(r.margins(), ["unit", "zero"]);
         assert_eq!(r.regularizers(), ["none", "reward-sparsity"]);
+        assert_eq!(r.schedules(), ["power-decay"]);
     }
 
     #[test]
@@ -493,6 +591,13 @@ mod tests {
         assert!(
             e.contains("unknown regularizer (known: none, reward-sparsity)"),
             "{e}"
+        );
+        let e = build("rcal", json!({"steps": "cosine"}).as_object().unwrap())
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "invalid parameter `steps` = \"cosine\": unknown steps (known: power-decay)"
         );
     }
 }

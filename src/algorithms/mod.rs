@@ -9,7 +9,8 @@ mod rcal;
 mod tree;
 
 pub use rcal::{
-    BoostLearner, Parts, Rcal, RcalParams, Typed, builtin, merge_points, no_builtin_options,
+    BoostLearner, POWER_DECAY, Parts, Rcal, RcalParams, Typed, builtin, merge_points,
+    no_builtin_options,
 };
 pub use tree::{TreeClassifier, TreeClassifierParams};
 

@@ -41,7 +41,8 @@ use crate::params::{ParamError, ParamGuard};
 /// | `gamma` | `null`: the MDP's | discount of the empirical rewards, in `[0, 1)` |
 /// | `margin` | `"unit"` | `"unit"` or `"zero"` |
 /// | `regularizer` | `"reward-sparsity"` | `"reward-sparsity"` or `"none"` |
-/// | `step_scale`, `step_exponent` | 1, 1 | steps `xi_i = step_scale / (i+1)^step_exponent` |
+/// | `steps` | `"power-decay"` | the step schedule, by its registry name |
+/// | `step_scale`, `step_exponent` | 1, 1 | `power-decay`: steps `xi_i = step_scale / (i+1)^step_exponent` |
 /// | `learner` | `"tree"` | `"tree"`, `"stump"`, `"regression-tree"`, `"linear"`, `"tabular"` |
 /// | `max_depth` | `null`: no cap | trees: the maximum depth, `>= 1` |
 /// | `min_samples_split` | `null`: 10 | trees: the fewest rows (by count) of a node that splits |
@@ -69,9 +70,14 @@ pub struct RcalParams {
     pub margin: String,
     /// The regulariser, by its registry name. Default `"reward-sparsity"`.
     pub regularizer: String,
-    /// The first step `xi_0`. Default 1.
+    /// The step schedule, by its registry name. Default `"power-decay"` (its options are
+    /// `step_scale` and `step_exponent`). Not serialised when it is the default, so the
+    /// parameters saved with the default schedule keep their bytes.
+    #[serde(skip_serializing_if = "is_power_decay")]
+    pub steps: String,
+    /// `power-decay`: the first step `xi_0`. Default 1.
     pub step_scale: f64,
-    /// The decay exponent of the steps. Default 1 (`xi_i = 1/(i+1)`).
+    /// `power-decay`: the decay exponent of the steps. Default 1 (`xi_i = 1/(i+1)`).
     pub step_exponent: f64,
     /// The weak learner, by its registry name. Default `"tree"`, the classification tree.
     pub learner: String,
@@ -104,6 +110,7 @@ impl Default for RcalParams {
             gamma: b.gamma,
             margin: "unit".into(),
             regularizer: "reward-sparsity".into(),
+            steps: POWER_DECAY.into(),
             step_scale: s.scale,
             step_exponent: s.exponent,
             learner: "tree".into(),
@@ -119,7 +126,24 @@ impl Default for RcalParams {
     }
 }
 
+/// The registry name of the default step schedule, [`PowerDecay`] with `step_scale` and
+/// `step_exponent` of [`RcalParams`] as its options.
+pub const POWER_DECAY: &str = "power-decay";
+
+/// Whether `name` is the default schedule's (then `steps` is not serialised).
+fn is_power_decay(name: &str) -> bool {
+    name == POWER_DECAY
+}
+
 impl RcalParams {
+    /// The default schedule, [`PowerDecay`], with this `step_scale` and `step_exponent`.
+    pub fn power_decay(&self) -> PowerDecay {
+        PowerDecay {
+            scale: self.step_scale,
+            exponent: self.step_exponent,
+        }
+    }
+
     fn boost_params(&self) -> BoostParams {
         BoostParams {
             lambda: self.lambda,
@@ -425,19 +449,21 @@ pub struct Rcal {
     learner: Arc<dyn BoostLearner>,
     margin: Arc<dyn Margin>,
     regularizer: Arc<dyn Regularizer>,
+    steps: Arc<dyn StepSize>,
     reported: serde_json::Value,
 }
 
 impl Rcal {
     /// The apprentice `name` (`"rcal"`, `"boosted"`, ...) from its parts: the parameters, the
-    /// learner, margin and regulariser they name, and the parameters to report (the values
-    /// used, with each part's options).
+    /// learner, margin, regulariser and step schedule they name, and the parameters to report
+    /// (the values used, with each part's options).
     pub fn from_parts(
         name: impl Into<String>,
         params: RcalParams,
         learner: Arc<dyn BoostLearner>,
         margin: Arc<dyn Margin>,
         regularizer: Arc<dyn Regularizer>,
+        steps: Arc<dyn StepSize>,
         reported: serde_json::Value,
     ) -> Self {
         Rcal {
@@ -446,6 +472,7 @@ impl Rcal {
             learner,
             margin,
             regularizer,
+            steps,
             reported,
         }
     }
@@ -453,6 +480,19 @@ impl Rcal {
     /// The parameters.
     pub fn params(&self) -> &RcalParams {
         &self.params
+    }
+
+    /// The reported parameters as a fitted model saves them: without `steps` when it is the
+    /// default `power-decay`, so that models keep the bytes they had before schedules were
+    /// chosen by name.
+    fn saved_parameters(&self) -> serde_json::Value {
+        let mut parameters = self.reported.clone();
+        if let Some(p) = parameters.as_object_mut()
+            && p.get("steps").and_then(|v| v.as_str()) == Some(POWER_DECAY)
+        {
+            p.remove("steps");
+        }
+        parameters
     }
 
     /// Fit, the weak learner drawing from `rng`, reporting each boosting round to `observer`.
@@ -466,7 +506,7 @@ impl Rcal {
         let ensemble = self.boost(&self.params, task, demos, rng, observer)?;
         Ok(FittedModel::new(
             self.name.clone(),
-            self.parameters(),
+            self.saved_parameters(),
             task,
             Box::new(ensemble),
         ))
@@ -482,14 +522,10 @@ impl Rcal {
         observer: &mut dyn RoundObserver,
     ) -> Result<Ensemble> {
         p.check()?;
-        let steps = PowerDecay {
-            scale: p.step_scale,
-            exponent: p.step_exponent,
-        };
         let parts = Parts {
             margin: &*self.margin,
             regularizer: &*self.regularizer,
-            steps: &steps,
+            steps: &*self.steps,
             params: p.boost_params(),
         };
         Ok(self.learner.boost(&parts, task, demos, rng, observer)?)
@@ -546,7 +582,7 @@ impl Apprentice for Rcal {
             .into_iter()
             .zip(lengths)
             .map(|(ensemble, &k)| {
-                let mut parameters = self.reported.clone();
+                let mut parameters = self.saved_parameters();
                 if let Some(p) = parameters.as_object_mut() {
                     p.insert("rounds".into(), k.into());
                 }

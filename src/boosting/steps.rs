@@ -4,6 +4,13 @@
 //! [`PowerDecay`] (`scale / (i+1)^exponent`, which covers both) are the other built-ins; add your
 //! own by implementing [`StepSize`].
 //!
+//! By name (the `steps` parameter of `rcal` and `boosted`), the
+//! [`Registry`](crate::registry::Registry) knows `"power-decay"` (the default, with the options
+//! `step_scale` and `step_exponent`); register your own with
+//! [`Registry::steps`](crate::registry::Registry::steps): a `Serialize + Deserialize + Default`
+//! type whose fields are its options. A schedule depends on the round index only, so the first `k`
+//! rounds of a fit are the `k`-round fit (what the `rounds` sweeps rely on).
+//!
 //! ## References
 //! - L. Mason, J. Baxter, P. Bartlett, M. Frean. Boosting algorithms as gradient descent. In
 //!   *Advances in NIPS 12*, 2000.

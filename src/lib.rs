@@ -9,7 +9,7 @@
 //!
 //! | module | what it holds |
 //! |---|---|
-//! | [`registry`] | the open [`Registry`](registry::Registry): apprentices, weak learners, margins, regularisers by name, built-ins and yours |
+//! | [`registry`] | the open [`Registry`](registry::Registry): apprentices, weak learners, margins, regularisers, step schedules by name, built-ins and yours |
 //! | [`algorithms`] | the registry-driven booster [`Rcal`](algorithms::Rcal) and the classification-tree baseline |
 //! | [`model`] | the [`Apprentice`](model::Apprentice) trait every algorithm implements, [`Scorer`](model::Scorer), fitted models |
 //! | [`base`] | the tie rule, the sign, file errors: the vocabulary every layer shares |
@@ -17,6 +17,7 @@
 //! | [`boosting`] | the functional-gradient booster of RCAL: margins, regularisers, step sizes, observers, the fitted ensemble |
 //! | [`learners`] | the [`WeakLearner`](learners::WeakLearner) trait and the built-in weak learners |
 //! | [`env`](mod@env) | the paper's benchmarks: the [`Highway`](env::Highway) and structured [`Garnet`](env::Garnet)s |
+//! | [`environment`] | the [`Environment`](environment::Environment) trait: where an experiment's MDPs come from |
 //! | [`mdp`] | the [`Mdp`](mdp::Mdp) trait, the sparse tabular form every MDP converts into, the JSON file format ([`mdp::format`]), random sparse MDPs |
 //! | [`solve`] | exact solvers: policy evaluation, value and policy iteration, `Q` from `V`, greedy policies |
 //! | [`policy`] | deterministic and uniform policies |
@@ -46,6 +47,7 @@ pub mod boosting;
 pub mod cli;
 pub mod data;
 pub mod env;
+pub mod environment;
 pub mod error;
 pub mod evaluation;
 pub mod experiments;

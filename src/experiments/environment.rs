@@ -12,6 +12,8 @@ use crate::policy::{DeterministicPolicy, UniformPolicy};
 use crate::rng;
 use crate::solve::Solution;
 
+pub use crate::environment::Environment;
+
 /// Stream tag of Garnet generation.
 pub(crate) const TAG_MDP: u64 = 1;
 /// Stream tag of the expert trajectories.
@@ -65,25 +67,6 @@ pub fn dataset_streams(
     }
 }
 
-/// Where an experiment's MDPs come from: MDP `index` (`0..num_mdps`) under the experiment's
-/// `seed`, a pure function of both.
-///
-/// [`StandardEnvironment`] gives the paper's (the Highway, structured Garnets); implement this
-/// (any `Fn(usize, u64) -> Result<SparseMdp> + Sync` does) to run the protocols on MDPs of your
-/// own with [`Experiment::with_environment`](super::Experiment::with_environment).
-pub trait Environment: Sync {
-    /// MDP `index` under `seed`.
-    fn mdp(&self, index: usize, seed: u64) -> Result<SparseMdp>;
-
-    /// The expert of MDP `index` under `seed` when it is already solved (policy iteration with
-    /// the tie rule on that very MDP), so the runner need not solve it again; `None` (the
-    /// default): the runner solves it.
-    fn solved_expert(&self, index: usize, seed: u64) -> Option<Solution> {
-        let _ = (index, seed);
-        None
-    }
-}
-
 /// One MDP with its expert already solved ([`Experiment::on_mdp`](super::Experiment::on_mdp)
 /// solves it to check the criterion, and the runs reuse it).
 pub(crate) struct SolvedMdp {
@@ -98,23 +81,6 @@ impl Environment for SolvedMdp {
 
     fn solved_expert(&self, _index: usize, _seed: u64) -> Option<Solution> {
         Some(self.expert.clone())
-    }
-}
-
-impl<F> Environment for F
-where
-    F: Fn(usize, u64) -> Result<SparseMdp> + Sync,
-{
-    fn mdp(&self, index: usize, seed: u64) -> Result<SparseMdp> {
-        self(index, seed)
-    }
-}
-
-/// One MDP of your own is an environment of one MDP (the `mdp` experiment): MDP 0 under every
-/// seed.
-impl Environment for SparseMdp {
-    fn mdp(&self, _index: usize, _seed: u64) -> Result<SparseMdp> {
-        Ok(self.clone())
     }
 }
 

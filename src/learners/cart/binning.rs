@@ -52,10 +52,26 @@ impl Data {
         scratch.clear();
         scratch.resize(m, 0);
         for f in 0..d {
-            match p.features.as_slice() {
+            let start = offset[f];
+            let column_cells = &mut by_column[f * m..(f + 1) * m];
+            let emit = |i: usize, code: u32| {
+                let cell = (start + code as usize * c) as u32;
+                cells[i * cols + f] = cell;
+                column_cells[i] = cell;
+            };
+            let distinct = match p.features.as_slice() {
+                // Row-major features: the integer pass reads the rows directly (no copy of
+                // the column unless it needs sorting).
                 Some(flat) => {
-                    for (x, &r) in column.iter_mut().zip(&p.rows) {
-                        *x = flat[r * d + f];
+                    let grid = integer_codes(scratch, p.rows.iter().map(|&r| flat[r * d + f]));
+                    match grid {
+                        Some(grid) => count_grid(scratch, grid, &mut ws.slot, emit),
+                        None => {
+                            for (x, &r) in column.iter_mut().zip(&p.rows) {
+                                *x = flat[r * d + f];
+                            }
+                            sort_column(column, emit)
+                        }
                     }
                 }
                 None => {
@@ -63,15 +79,9 @@ impl Data {
                     for (x, &r) in column.iter_mut().zip(&p.rows) {
                         *x = source[r];
                     }
+                    encode_column(column, scratch, &mut ws.slot, emit)
                 }
-            }
-            let start = offset[f];
-            let column_cells = &mut by_column[f * m..(f + 1) * m];
-            let distinct = encode_column(column, scratch, &mut ws.slot, |i, code| {
-                let cell = (start + code as usize * c) as u32;
-                cells[i * cols + f] = cell;
-                column_cells[i] = cell;
-            });
+            };
             offset.push(start + distinct.len() * c);
             values.push(distinct);
         }
@@ -119,11 +129,21 @@ pub(super) fn encode_column(
     column: &[f64],
     scratch: &mut [u32],
     slot: &mut Vec<u32>,
-    mut emit: impl FnMut(usize, u32),
+    emit: impl FnMut(usize, u32),
 ) -> Vec<f64> {
-    // One pass: integer values, their range, and whether every value is an integer.
+    match integer_codes(scratch, column.iter().copied()) {
+        Some(grid) => count_grid(scratch, grid, slot, emit),
+        None => sort_column(column, emit),
+    }
+}
+
+/// One pass over a column's `values` (as many as `scratch` holds): the low 32 bits of each
+/// value's integer part into `scratch`, and `Some((lowest value, range))` when every value is an
+/// integer and their range is a small grid (at most `4 n + 64` wide), for [`count_grid`].
+#[inline]
+fn integer_codes(scratch: &mut [u32], values: impl Iterator<Item = f64>) -> Option<(i64, u64)> {
     let (mut lo, mut hi, mut integral) = (i64::MAX, i64::MIN, true);
-    for (c, &v) in scratch.iter_mut().zip(column) {
+    for (c, v) in scratch.iter_mut().zip(values) {
         let iv = v as i64;
         integral &= iv as f64 == v;
         lo = lo.min(iv);
@@ -131,36 +151,47 @@ pub(super) fn encode_column(
         *c = iv as u32;
     }
     let range = hi.abs_diff(lo);
-    if integral && range <= (4 * column.len() + 64) as u64 {
-        // A small integer grid: a counting pass, no sort. `scratch` holds the low 32 bits of
-        // each value, so `value - lo` (wrapping) is the offset in the grid.
-        let base = lo as u32;
-        slot.clear();
-        slot.resize(range as usize + 1, u32::MAX);
-        for c in scratch.iter() {
-            slot[c.wrapping_sub(base) as usize] = 0;
-        }
-        let mut distinct = Vec::new();
-        for (j, s) in slot.iter_mut().enumerate() {
-            if *s == 0 {
-                *s = distinct.len() as u32;
-                distinct.push((lo + j as i64) as f64);
-            }
-        }
-        for (i, c) in scratch.iter().enumerate() {
-            emit(i, slot[c.wrapping_sub(base) as usize]);
-        }
-        distinct
-    } else {
-        let mut distinct = column.to_vec();
-        distinct.sort_unstable_by(f64::total_cmp);
-        // `-0.0 == 0.0`: they share a code (they are adjacent in the total order).
-        distinct.dedup_by(|a, b| a == b);
-        for (i, &v) in column.iter().enumerate() {
-            emit(i, distinct.partition_point(|&u| u < v) as u32);
-        }
-        distinct
+    (integral && range <= (4 * scratch.len() + 64) as u64).then_some((lo, range))
+}
+
+/// The codes of a small integer grid (see [`integer_codes`]): a counting pass, no sort.
+/// `scratch` holds the low 32 bits of each value, so `value - lo` (wrapping) is the offset in
+/// the grid.
+fn count_grid(
+    scratch: &[u32],
+    (lo, range): (i64, u64),
+    slot: &mut Vec<u32>,
+    mut emit: impl FnMut(usize, u32),
+) -> Vec<f64> {
+    let base = lo as u32;
+    slot.clear();
+    slot.resize(range as usize + 1, u32::MAX);
+    for c in scratch {
+        slot[c.wrapping_sub(base) as usize] = 0;
     }
+    let mut distinct = Vec::new();
+    for (j, s) in slot.iter_mut().enumerate() {
+        if *s == 0 {
+            *s = distinct.len() as u32;
+            distinct.push((lo + j as i64) as f64);
+        }
+    }
+    for (i, c) in scratch.iter().enumerate() {
+        emit(i, slot[c.wrapping_sub(base) as usize]);
+    }
+    distinct
+}
+
+/// The codes of any column: its sorted distinct values, each row's code by binary search.
+fn sort_column(column: &[f64], mut emit: impl FnMut(usize, u32)) -> Vec<f64> {
+    let mut distinct = column.to_vec();
+    distinct.sort_unstable_by(f64::total_cmp);
+    // `-0.0 == 0.0`: they share a code (they are adjacent in the total order).
+    distinct.dedup_by(|a, b| a == b);
+    for (i, &v) in column.iter().enumerate() {
+        emit(i, distinct.partition_point(|&u| u < v) as u32);
+    }
+    distinct
 }
 
 #[cfg(test)]

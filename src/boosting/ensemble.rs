@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use ndarray::ArrayView2;
+use ndarray::{Array2, ArrayView2};
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use crate::learners::WeakModel;
@@ -21,6 +21,19 @@ pub struct Ensemble {
     num_actions: usize,
     feature_dim: usize,
     terms: Vec<(f64, Box<dyn WeakModel>)>,
+    /// `q_T` at the fit's data points, kept by the booster (not saved: a loaded ensemble walks
+    /// every row, with the same results).
+    #[serde(skip)]
+    points: Option<PointCache>,
+}
+
+/// The booster's `q_T` at the data points of its fit: the state, the features and the scores
+/// of each point (every term, added in order: bit for bit what a walk gives).
+#[derive(Debug)]
+struct PointCache {
+    states: Vec<usize>,
+    features: Vec<f64>,
+    scores: Vec<f64>,
 }
 
 impl Ensemble {
@@ -35,6 +48,44 @@ impl Ensemble {
             num_actions,
             feature_dim,
             terms,
+            points: None,
+        }
+    }
+
+    /// Keep `q_T` at the fit's data points: `states[p]` with features `features.row(p)` has
+    /// scores `scores[p * num_actions..][..num_actions]`, the booster's incremental cache after
+    /// the last term (equal bit for bit to what [`scores_into`](Self::scores_into) gives).
+    /// [`Scorer::scores_all`] copies them for a row `states[p]` whose features are bit for bit
+    /// `features.row(p)`, and walks the trees for the other rows only.
+    pub(crate) fn with_point_scores(
+        mut self,
+        states: &[usize],
+        features: ArrayView2<'_, f64>,
+        scores: &[f64],
+    ) -> Self {
+        if features.ncols() == self.feature_dim
+            && features.nrows() == states.len()
+            && scores.len() == states.len() * self.num_actions
+        {
+            self.points = Some(PointCache {
+                states: states.to_vec(),
+                features: features.iter().copied().collect(),
+                scores: scores.to_vec(),
+            });
+        }
+        self
+    }
+
+    /// `out[r * num_actions + a] = q_T(features.row(r), a)` by one batch walk per term over
+    /// every row.
+    fn walk_rows(&self, features: ArrayView2<'_, f64>, out: &mut [f64]) {
+        out.fill(0.0);
+        let mut buf = vec![0.0; out.len()];
+        for (step, model) in &self.terms {
+            model.predict_rows(features, &mut buf);
+            for (o, k) in out.iter_mut().zip(&buf) {
+                *o -= step * k;
+            }
         }
     }
 
@@ -141,15 +192,43 @@ impl Scorer for Ensemble {
 
     /// Model by model over every state (each model stays in cache), adding the terms of each
     /// score in the same order as [`Ensemble::scores_into`], so the results are identical.
+    ///
+    /// The rows that are data points of the booster's fit (row `s` holding, bit for bit, the
+    /// features of the fit's state `s`) take the booster's cached scores, which are the same
+    /// sums; only the other rows are walked.
     fn scores_all(&self, features: ArrayView2<'_, f64>, out: &mut [f64]) {
-        out.fill(0.0);
-        // One batch walk per term over every state (the trees' fast path).
-        let mut buf = vec![0.0; out.len()];
-        for (step, model) in &self.terms {
-            model.predict_rows(features, &mut buf);
-            for (o, k) in out.iter_mut().zip(&buf) {
-                *o -= step * k;
+        let (n, dim) = features.dim();
+        let na = self.num_actions;
+        let Some(cache) = self
+            .points
+            .as_ref()
+            .filter(|_| dim == self.feature_dim && out.len() == n * na && na > 0)
+        else {
+            return self.walk_rows(features, out);
+        };
+        let mut cached = vec![false; n];
+        for (p, &s) in cache.states.iter().enumerate() {
+            let x = &cache.features[p * dim..(p + 1) * dim];
+            if s < n
+                && features
+                    .row(s)
+                    .iter()
+                    .zip(x)
+                    .all(|(u, v)| u.to_bits() == v.to_bits())
+            {
+                out[s * na..(s + 1) * na].copy_from_slice(&cache.scores[p * na..(p + 1) * na]);
+                cached[s] = true;
             }
+        }
+        let rest: Vec<usize> = (0..n).filter(|&r| !cached[r]).collect();
+        if rest.is_empty() {
+            return;
+        }
+        let rows = Array2::from_shape_fn((rest.len(), dim), |(i, k)| features[[rest[i], k]]);
+        let mut scores = vec![0.0; rest.len() * na];
+        self.walk_rows(rows.view(), &mut scores);
+        for (&r, q) in rest.iter().zip(scores.chunks_exact(na)) {
+            out[r * na..(r + 1) * na].copy_from_slice(q);
         }
     }
 

@@ -481,7 +481,13 @@ where
                 scores: PointScores::new(points, &q),
             });
         }
-        Ok(Ensemble::new(na, dim, terms))
+        // q at the data points is the ensemble's there (every term, added in order): the final
+        // policy need not walk the trees at those states again.
+        Ok(Ensemble::new(na, dim, terms).with_point_scores(
+            &(0..np).map(|p| points.state(p)).collect::<Vec<_>>(),
+            points.feature_rows(),
+            &q,
+        ))
     }
 }
 

@@ -387,6 +387,26 @@ fn tree_ensembles_score_in_batches_exactly_as_state_by_state() {
         ens.scores_into(features.row(*s).as_slice().unwrap(), &mut out);
         assert_eq!(&out, row, "state {s}");
     }
+    // `scores_all` copies the booster's cache at the data states (row s = state s) and walks
+    // the rest: the loaded ensemble (no cache) walks every row, the reversed rows miss the
+    // cache, and both give the same bits.
+    let fitted: std::collections::BTreeSet<usize> = demos
+        .dynamics()
+        .flat_map(|t| [t.state, t.next_state])
+        .collect();
+    assert!(fitted.len() < ns, "some states are not data points");
+    let back: Ensemble = serde_json::from_str(&serde_json::to_string(&ens).unwrap()).unwrap();
+    let mut walked = vec![0.0; ns * na];
+    back.scores_all(features.view(), &mut walked);
+    assert_eq!(walked, all);
+    let reversed = ndarray::Array2::from_shape_fn((ns, features.ncols()), |(r, k)| {
+        features[[ns - 1 - r, k]]
+    });
+    ens.scores_all(reversed.view(), &mut walked);
+    for s in 0..ns {
+        let r = ns - 1 - s;
+        assert_eq!(walked[r * na..(r + 1) * na], all[s * na..(s + 1) * na], "state {s}");
+    }
 }
 
 #[test]

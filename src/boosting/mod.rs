@@ -49,7 +49,10 @@
 //! ([`argmax_lowest`](crate::solve::argmax_lowest)), and `sgn(0) = 0`: at `q_0 = 0` every
 //! empirical reward is 0, so the reward-sparsity term adds nothing in round 0, and `a*_i` is the
 //! lowest action other than `a_i` (all of them tie). `q` is cached at the data points and updated
-//! with each new weak model only, never re-evaluated from the whole ensemble.
+//! with each new weak model only, never re-evaluated from the whole ensemble. The fitted
+//! [`Ensemble`] keeps that cache: its scores over a task's states copy it at the data points
+//! (the same sums, bit for bit) and walk the trees at the other states only (a saved and loaded
+//! ensemble walks every state, with the same results).
 //!
 //! ## Progress
 //! The library never prints; attach an [`Observer`] to [`Booster::fit_observed`] to see `J`,

@@ -388,24 +388,38 @@ fn tree_ensembles_score_in_batches_exactly_as_state_by_state() {
         assert_eq!(&out, row, "state {s}");
     }
     // `scores_all` copies the booster's cache at the data states (row s = state s) and walks
-    // the rest: the loaded ensemble (no cache) walks every row, the reversed rows miss the
-    // cache, and both give the same bits.
-    let fitted: std::collections::BTreeSet<usize> = demos
+    // the rest: on a fit that leaves states out, it equals `scores_into` state by state, the
+    // loaded ensemble (no cache) walks every row, the reversed rows miss the cache, and all
+    // give the same bits.
+    let few = Demonstrations::new(de[..10].to_vec(), vec![]).unwrap();
+    let fitted: std::collections::BTreeSet<usize> = few
         .dynamics()
         .flat_map(|t| [t.state, t.next_state])
         .collect();
     assert!(fitted.len() < ns, "some states are not data points");
+    let ens = Booster::new(ClassificationTree::default())
+        .rounds(12)
+        .fit(&task, &few, &mut crate::rng::seeded(0))
+        .unwrap();
+    ens.scores_all(features.view(), &mut all);
+    for s in 0..ns {
+        ens.scores_into(features.row(s).as_slice().unwrap(), &mut out);
+        assert_eq!(out, all[s * na..(s + 1) * na], "state {s}");
+    }
     let back: Ensemble = serde_json::from_str(&serde_json::to_string(&ens).unwrap()).unwrap();
     let mut walked = vec![0.0; ns * na];
     back.scores_all(features.view(), &mut walked);
     assert_eq!(walked, all);
-    let reversed = ndarray::Array2::from_shape_fn((ns, features.ncols()), |(r, k)| {
-        features[[ns - 1 - r, k]]
-    });
+    let reversed =
+        ndarray::Array2::from_shape_fn((ns, features.ncols()), |(r, k)| features[[ns - 1 - r, k]]);
     ens.scores_all(reversed.view(), &mut walked);
     for s in 0..ns {
         let r = ns - 1 - s;
-        assert_eq!(walked[r * na..(r + 1) * na], all[s * na..(s + 1) * na], "state {s}");
+        assert_eq!(
+            walked[r * na..(r + 1) * na],
+            all[s * na..(s + 1) * na],
+            "state {s}"
+        );
     }
 }
 

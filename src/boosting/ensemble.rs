@@ -27,6 +27,9 @@ pub struct Ensemble {
     points: Option<PointCache>,
 }
 
+/// The most features (points x feature length) an ensemble keeps with its point cache (2 MB).
+const POINT_CACHE_VALUES: usize = 1 << 18;
+
 /// The booster's `q_T` at the data points of its fit: the state, the features and the scores
 /// of each point (every term, added in order: bit for bit what a walk gives).
 #[derive(Debug)]
@@ -63,9 +66,12 @@ impl Ensemble {
         features: ArrayView2<'_, f64>,
         scores: &[f64],
     ) -> Self {
+        // (A cache of more than `POINT_CACHE_VALUES` features is not kept: walking is cheaper
+        // than holding it in every fitted model.)
         if features.ncols() == self.feature_dim
             && features.nrows() == states.len()
             && scores.len() == states.len() * self.num_actions
+            && features.len() <= POINT_CACHE_VALUES
         {
             self.points = Some(PointCache {
                 states: states.to_vec(),

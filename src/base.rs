@@ -31,7 +31,7 @@ pub fn argmax_lowest(values: &[f64]) -> usize {
 
 /// The index of the largest value, ties to the lowest index within
 /// `1e-9 * max(1, min(|max|, scale))`: [`argmax_lowest`] with the size of the values capped at
-/// `scale`. The solvers pass [`tie_scale`], the spread of the MDP's values, so that a large
+/// `scale`. The solvers pass [`tie_scale`](crate::solve::tie_scale), the spread of the MDP's values, so that a large
 /// common offset of the values (rewards `1e9` and `1e9 + 1`) never widens the tolerance enough
 /// to tie a suboptimal action.
 pub fn argmax_lowest_scaled(values: &[f64], scale: f64) -> usize {

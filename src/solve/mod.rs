@@ -335,36 +335,51 @@ where
             *o += shift * a;
         }
     };
-    let shift = g / n * gmres::sum(v);
-    v.iter_mut().for_each(|x| *x -= shift);
-    let mut rep = gmres::gmres(
-        preconditioned,
-        r,
-        v,
-        tol,
-        options.restart,
-        options.max_iterations,
-        krylov,
-    );
-    let shift = c * gmres::sum(v);
-    v.iter_mut().for_each(|x| *x += shift);
-    // Report the residual of the values returned, not of the preconditioned iterate.
-    apply(v, a_ones);
-    rep.residual = r
-        .iter()
-        .zip(a_ones.iter())
-        .map(|(ri, ai)| ri - ai)
-        .fold(
-            0.0f64,
-            |m, d| if d.is_nan() { f64::NAN } else { m.max(d.abs()) },
+    // GMRES stops on the residual of its preconditioned iterate; mapping it back to `v` rounds,
+    // so the residual of `v` itself can land a hair above `tol` (seen once in 300,000 Garnet
+    // runs: 1.00002e-10 against 1e-10). Then GMRES resumes from `v` with a target ten times
+    // tighter, within the same iteration budget. A first pass that meets `tol` returns as before.
+    let mut inner_tol = tol;
+    let mut iterations = 0;
+    let mut residual;
+    loop {
+        let shift = g / n * gmres::sum(v);
+        v.iter_mut().for_each(|x| *x -= shift);
+        let rep = gmres::gmres(
+            &preconditioned,
+            r,
+            v,
+            inner_tol,
+            options.restart,
+            options.max_iterations - iterations,
+            krylov,
         );
-    rep.converged = rep.residual <= tol;
-    if rep.converged {
-        Ok(rep.iterations)
+        iterations += rep.iterations;
+        let shift = c * gmres::sum(v);
+        v.iter_mut().for_each(|x| *x += shift);
+        // The residual of the values returned, not of the preconditioned iterate (`ones` is
+        // free once `a_ones` holds `A 1`).
+        apply(v, ones);
+        residual = r
+            .iter()
+            .zip(ones.iter())
+            .map(|(ri, ai)| ri - ai)
+            .fold(
+                0.0f64,
+                |m, d| if d.is_nan() { f64::NAN } else { m.max(d.abs()) },
+            );
+        let resumable = rep.converged && residual.is_finite() && inner_tol > tol * 1e-3;
+        if residual <= tol || !resumable || iterations >= options.max_iterations {
+            break;
+        }
+        inner_tol *= 0.1;
+    }
+    if residual <= tol {
+        Ok(iterations)
     } else {
         Err(SolveError::Evaluation {
-            iterations: rep.iterations,
-            residual: rep.residual,
+            iterations,
+            residual,
             tolerance: tol,
         })
     }

@@ -346,7 +346,7 @@ where
         let shift = g / n * gmres::sum(v);
         v.iter_mut().for_each(|x| *x -= shift);
         let rep = gmres::gmres(
-            &preconditioned,
+            preconditioned,
             r,
             v,
             inner_tol,

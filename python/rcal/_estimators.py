@@ -203,7 +203,9 @@ class RCAL(_Estimator):
       stream of ``fit``'s seed that rcal hands the weak learner);
     - ``gamma`` (None: the MDP's): discount of the empirical rewards;
     - ``margin`` (``"unit"``), ``regularizer`` (``"reward-sparsity"`` or ``"none"``);
-    - ``step_scale``, ``step_exponent`` (1, 1): steps ``step_scale / (i + 1) ** step_exponent``;
+    - ``steps`` (``"power-decay"``): the step schedule, by its registry name; ``step_scale``,
+      ``step_exponent`` (1, 1) are power-decay's options: steps ``step_scale / (i + 1) **
+      step_exponent``;
     - ``max_depth``, ``min_samples_split``, ``min_samples_leaf``, ``min_weight_fraction_leaf``,
       ``criterion``, ``ridge`` (None: the learner's defaults): options of rcal's learners;
     - ``action_encoding``: how the weak learner sees the action. rcal's trees:
@@ -218,8 +220,9 @@ class RCAL(_Estimator):
 
     def __init__(self, lambda_: float = 0.1, rounds: int = 30, learner: Any = "tree",
                  gamma: Optional[float] = None, margin: str = "unit",
-                 regularizer: str = "reward-sparsity", step_scale: float = 1.0,
-                 step_exponent: float = 1.0, max_depth: Optional[int] = None,
+                 regularizer: str = "reward-sparsity", steps: str = "power-decay",
+                 step_scale: float = 1.0, step_exponent: float = 1.0,
+                 max_depth: Optional[int] = None,
                  min_samples_split: Optional[int] = None, min_samples_leaf: Optional[int] = None,
                  min_weight_fraction_leaf: Optional[float] = None,
                  criterion: Optional[str] = None, action_encoding: Optional[str] = None,
@@ -249,7 +252,8 @@ class BoostedClassification(RCAL):
 
     def __init__(self, rounds: int = 30, learner: Any = "tree", gamma: Optional[float] = None,
                  margin: str = "unit", regularizer: str = "reward-sparsity",
-                 step_scale: float = 1.0, step_exponent: float = 1.0,
+                 steps: str = "power-decay", step_scale: float = 1.0,
+                 step_exponent: float = 1.0,
                  max_depth: Optional[int] = None, min_samples_split: Optional[int] = None,
                  min_samples_leaf: Optional[int] = None,
                  min_weight_fraction_leaf: Optional[float] = None,

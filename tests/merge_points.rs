@@ -4,48 +4,12 @@
 //! baseline and the regression learners, which the change does not touch, are pinned at their
 //! defaults.
 
-use rcal::algorithms::Task;
 use rcal::env::GarnetParams;
-use rcal::evaluation::Evaluator;
-use rcal::experiments::{
-    Environment, ExperimentConfig, ExperimentKind, Preset, StandardEnvironment, dataset,
-};
-use rcal::policy::DeterministicPolicy;
-use rcal::registry::build;
+use rcal::experiments::{ExperimentConfig, ExperimentKind, Preset};
 use serde_json::{Value, json};
 
-fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
-
-/// `(hash of the scorer's JSON, bits of T)` of `algorithm` with `params` on dataset `k` at `h_e`
-/// of `config` (MDP 0).
-fn fingerprint(
-    config: &ExperimentConfig,
-    algorithm: &str,
-    params: &Value,
-    h_e: usize,
-    k: usize,
-) -> (u64, u64) {
-    let mdp = StandardEnvironment::of(config).mdp(0, config.seed).unwrap();
-    let evaluator = Evaluator::new(&mdp).unwrap();
-    let expert =
-        DeterministicPolicy::new(evaluator.expert().policy.clone(), mdp.num_actions()).unwrap();
-    let demos = dataset(config, &mdp, &expert, 0, h_e, k).unwrap();
-    let task = Task::new(&mdp);
-    let a = build(algorithm, params.as_object().unwrap()).unwrap();
-    let m = a.fit(&task, &demos, &mut rcal::rng::seeded(0)).unwrap();
-    let t = evaluator
-        .criterion(m.policy(&task).unwrap().actions())
-        .unwrap();
-    let scorer = serde_json::to_string(&m.scorer).unwrap();
-    (fnv1a(scorer.as_bytes()), t.to_bits())
-}
+mod pins;
+use pins::fingerprint;
 
 type Case = (
     ExperimentConfig,

@@ -23,19 +23,7 @@ fn printers() -> Vec<Vec<&'static str>> {
         vec!["evaluate", "m.json", "--env", "highway"],
         tiny_experiment("e").to_vec(),
         vec!["summarize", "e"],
-        vec![
-            "experiment",
-            "highway",
-            "--datasets",
-            "1",
-            "--he",
-            "5",
-            "--algorithms",
-            "tree",
-            "--out",
-            "e",
-            "--dry-run",
-        ],
+        [&tiny_experiment("e")[..], &["--dry-run"]].concat(),
     ]
 }
 

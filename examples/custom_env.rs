@@ -1,72 +1,38 @@
-//! A new environment in a few lines: a slippery grid world implements [`Mdp`], converts to the
-//! sparse form, is solved exactly, and its optimal policy is sampled.
+//! A new environment, defined outside the crate: slippery grid worlds (in
+//! `components/grid_world.rs`), an [`Mdp`] and an [`Environment`] whose fields are its options.
+//!
+//! Without arguments, one grid world is converted to the sparse form, solved exactly, and its
+//! optimal policy sampled:
 //!
 //! ```text
 //! cargo run --release --example custom_env
 //! ```
+//!
+//! With arguments, this is the full `rcal` command with the environment registered as
+//! `grid-world`: the paper's protocol runs on it as on the Highway (expert by policy iteration,
+//! every algorithm, sweeps, shards, `rcal tune`), its options set with `--env KEY=VALUE`:
+//!
+//! ```text
+//! cargo run --release --example custom_env -- experiment grid-world --env width=8 --env random_goals=true --mdps 5 --he 10,20
+//! ```
+
+use std::process::ExitCode;
 
 use rcal::data::sample_trajectories;
-use rcal::mdp::{Mdp, SparseMdp};
+use rcal::environment::Environment;
 use rcal::policy::DeterministicPolicy;
+use rcal::registry::Registry;
 use rcal::rng;
 use rcal::solve::{PolicyIterationOptions, policy_iteration};
 
-/// A `width x height` grid. Actions 0..4 move up, down, left, right; a move succeeds with
-/// probability `1 - slip`, else the agent stays put; walls stop it. Reward 1 per step spent in
-/// the bottom-right corner.
-struct GridWorld {
-    width: usize,
-    height: usize,
-    slip: f64,
-}
+#[path = "components/grid_world.rs"]
+mod grid_world;
+use grid_world::GridWorld;
 
-impl GridWorld {
-    fn target(&self, state: usize, action: usize) -> usize {
-        let (x, y) = (state % self.width, state / self.width);
-        let (x, y) = match action {
-            0 => (x, y.saturating_sub(1)),
-            1 => (x, (y + 1).min(self.height - 1)),
-            2 => (x.saturating_sub(1), y),
-            _ => ((x + 1).min(self.width - 1), y),
-        };
-        y * self.width + x
-    }
-}
-
-impl Mdp for GridWorld {
-    fn num_states(&self) -> usize {
-        self.width * self.height
-    }
-    fn num_actions(&self) -> usize {
-        4
-    }
-    fn gamma(&self) -> f64 {
-        0.95
-    }
-    fn reward(&self, state: usize, _action: usize) -> f64 {
-        if state == self.num_states() - 1 {
-            1.0
-        } else {
-            0.0
-        }
-    }
-    fn successors(&self, state: usize, action: usize, out: &mut Vec<(usize, f64)>) {
-        // Into a wall, both entries name `state`: the conversion merges them.
-        out.push((self.target(state, action), 1.0 - self.slip));
-        out.push((state, self.slip));
-    }
-    fn state_features(&self, state: usize) -> Vec<f64> {
-        vec![(state % self.width) as f64, (state / self.width) as f64]
-    }
-}
-
-fn main() -> rcal::Result<()> {
-    let world = GridWorld {
-        width: 6,
-        height: 4,
-        slip: 0.2,
-    };
-    let mdp = SparseMdp::from_mdp(&world)?;
+/// Solve one grid world and print its policy and an expert trajectory.
+fn show() -> rcal::Result<()> {
+    let world = GridWorld::default();
+    let mdp = world.mdp(0, 0)?;
     let solution = policy_iteration(&mdp, &PolicyIterationOptions::default())?;
 
     println!("optimal policy (lowest-index action among ties), goal at the bottom right:");
@@ -76,8 +42,9 @@ fn main() -> rcal::Result<()> {
     }
     println!("V(top left) = {:.4}", solution.values[0]);
 
-    let expert = DeterministicPolicy::new(solution.policy, world.num_actions())?;
-    let steps = sample_trajectories(&world, &expert, 1, 10, 0, &mut rng::seeded(7));
+    let expert = DeterministicPolicy::new(solution.policy, mdp.num_actions())?;
+    let grid = world.grid(0, 0)?;
+    let steps = sample_trajectories(&grid, &expert, 1, 10, 0, &mut rng::seeded(7));
     println!("one expert trajectory from a uniform start state (s, a, s'):");
     for t in &steps {
         println!(
@@ -86,4 +53,19 @@ fn main() -> rcal::Result<()> {
         );
     }
     Ok(())
+}
+
+fn main() -> ExitCode {
+    if std::env::args().len() > 1 {
+        let mut registry = Registry::builtin();
+        registry.environment::<GridWorld>("grid-world");
+        return rcal::cli::main(registry);
+    }
+    match show() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
 }

@@ -44,3 +44,15 @@ impl Environment for SparseMdp {
         Ok(self.clone())
     }
 }
+
+/// A shared environment is an environment (what a [`Registry`](crate::registry::Registry)
+/// makes).
+impl<E: Environment + Send + ?Sized> Environment for std::sync::Arc<E> {
+    fn mdp(&self, index: usize, seed: u64) -> Result<SparseMdp> {
+        (**self).mdp(index, seed)
+    }
+
+    fn solved_expert(&self, index: usize, seed: u64) -> Option<Solution> {
+        (**self).solved_expert(index, seed)
+    }
+}

@@ -2,7 +2,8 @@
 //!
 //! A [`Registry`] maps names to apprentices (`"rcal"`, `"boosted"`, `"tree"`, `"scirl"`, `"re"`,
 //! `"lspi"`), and, for the boosters, to weak learners, margins, regularisers and step schedules
-//! (`steps`). It starts with
+//! (`steps`), and to environments of your own (MDPs to run the paper's protocols on, by name:
+//! `rcal experiment NAME`, see [`Registry::environment`]). It starts with
 //! the built-ins ([`Registry::builtin`]) and user code extends it:
 //!
 //! ```
@@ -48,6 +49,7 @@ use crate::baselines::{LspiParams, RelativeEntropyParams, ScirlParams};
 use crate::boosting::{
     Margin, NoRegularizer, Regularizer, RewardSparsity, StepSize, UnitMargin, ZeroMargin,
 };
+use crate::environment::Environment;
 use crate::error::{Error, Result};
 use crate::learners::WeakLearner;
 use crate::model::{Apprentice, parse_params};
@@ -105,7 +107,12 @@ pub struct Registry {
     margins: BTreeMap<String, Component<dyn Margin>>,
     regularizers: BTreeMap<String, Component<dyn Regularizer>>,
     steps: BTreeMap<String, StepsEntry>,
+    environments: BTreeMap<String, Component<dyn Environment + Send>>,
 }
+
+/// An environment the registry made: the MDPs, and its options with their values (every field
+/// of its type, defaults included).
+pub type MadeEnvironment = (Arc<dyn Environment + Send>, Map<String, Value>);
 
 impl std::fmt::Debug for Registry {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -118,6 +125,10 @@ impl std::fmt::Debug for Registry {
                 &self.regularizers.keys().collect::<Vec<_>>(),
             )
             .field("steps", &self.steps.keys().collect::<Vec<_>>())
+            .field(
+                "environments",
+                &self.environments.keys().collect::<Vec<_>>(),
+            )
             .finish()
     }
 }
@@ -171,6 +182,7 @@ impl Registry {
             margins: BTreeMap::new(),
             regularizers: BTreeMap::new(),
             steps: BTreeMap::new(),
+            environments: BTreeMap::new(),
         }
     }
 
@@ -311,6 +323,68 @@ impl Registry {
             }),
         );
         self
+    }
+
+    /// Register (or replace) the environment `name`: type `E`, whose fields are its options
+    /// (`rcal experiment NAME --env KEY=VALUE`, or
+    /// [`ExperimentConfig::for_environment`](crate::experiments::ExperimentConfig::for_environment)),
+    /// and whose MDPs ([`Environment::mdp`]) the paper's protocol runs on, as it does on the
+    /// Highway and the Garnets: an expert by policy iteration, `K_E` expert trajectories of each
+    /// `H_E`, optionally uniform-random trajectories, every algorithm, sweeps, shards, `rcal
+    /// tune`.
+    ///
+    /// The built-in experiments' names (`highway`, `highway-random`, `garnet`, `garnet-random`,
+    /// `mdp`) are taken: an environment registered under one is refused when an experiment is
+    /// configured on it. Use kebab-case, like the built-ins.
+    pub fn environment<E>(&mut self, name: &str) -> &mut Self
+    where
+        E: Environment + Send + Serialize + DeserializeOwned + Default + 'static,
+    {
+        let owned = name.to_string();
+        let make: Make<dyn Environment + Send> = Arc::new(move |opts| {
+            let (e, reported) = make_component::<E>("environment", &owned, opts)?;
+            Ok((Arc::new(e) as Arc<dyn Environment + Send>, reported))
+        });
+        self.environments.insert(
+            name.into(),
+            Component {
+                keys: keys_of::<E>(),
+                make,
+            },
+        );
+        self
+    }
+
+    /// The registered environments' names, sorted (the built-in experiments are not among them:
+    /// see [`ExperimentKind`](crate::experiments::ExperimentKind)).
+    pub fn environments(&self) -> Vec<&str> {
+        self.environments.keys().map(String::as_str).collect()
+    }
+
+    /// `true` when an environment is registered under `name`.
+    pub fn has_environment(&self, name: &str) -> bool {
+        self.environments.contains_key(name)
+    }
+
+    /// The environment `name` with `options` (its type's fields by name; the others keep their
+    /// defaults): the environment and every option with its value. An unknown name, an unknown
+    /// option or a bad value is an error naming it.
+    pub fn make_environment(
+        &self,
+        name: &str,
+        options: &Map<String, Value>,
+    ) -> Result<MadeEnvironment> {
+        match self.environments.get(name) {
+            Some(c) => (c.make)(options),
+            None => Err(Error::Other(format!(
+                "unknown environment `{name}` (registered: {})",
+                if self.environments.is_empty() {
+                    "none".to_string()
+                } else {
+                    self.environments().join(", ")
+                }
+            ))),
+        }
     }
 
     /// The apprentices' names, in registration order (the built-ins first).

@@ -47,7 +47,7 @@ fn unknown_experiments_presets_and_shards_are_refused() {
     assert!(!ok);
     assert!(
         err.contains(
-            "unknown experiment `higway` (known: highway, highway-random, garnet, garnet-random, mdp)"
+            "unknown experiment `higway` (known: highway, highway-random, garnet, garnet-random, mdp; registered environments: none)"
         ),
         "{err}"
     );
@@ -63,7 +63,9 @@ fn unknown_experiments_presets_and_shards_are_refused() {
     );
     let (ok, _, err) = rcal(&["experiment", "highway", "--garnets", "4"]);
     assert!(
-        !ok && err.contains("--garnets applies to the Garnet experiments only"),
+        !ok && err.contains(
+            "--garnets applies to the Garnet experiments and registered environments only"
+        ),
         "{err}"
     );
     let (ok, _, err) = rcal(&["experiment", "highway", "--sweep", "lambda"]);

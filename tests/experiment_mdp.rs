@@ -3,6 +3,8 @@
 //! algorithm by hand (streams rebuilt from the documented coordinates); a changed file refused
 //! on resume; an MDP whose criterion is undefined refused.
 
+mod common;
+use common::records;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -44,14 +46,6 @@ fn rcal(dir: &Path, args: &[&str]) -> (bool, String, String) {
         String::from_utf8_lossy(&out.stdout).into_owned(),
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
-}
-
-fn records(dir: &Path) -> Vec<RunRecord> {
-    std::fs::read_to_string(dir.join("runs.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
 }
 
 /// FNV-1a, 64 bits (the coordinates of the fit stream, module docs of `experiments`).

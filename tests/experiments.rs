@@ -2,6 +2,8 @@
 //! hand-derived criterion values, thread-count independence, resume after a kill, shards,
 //! refusals.
 
+mod common;
+use common::records;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
@@ -236,14 +238,6 @@ fn runs_without_time(dir: &Path) -> Vec<String> {
         .collect();
     lines.sort();
     lines
-}
-
-fn records(dir: &Path) -> Vec<RunRecord> {
-    std::fs::read_to_string(dir.join("runs.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
 }
 
 #[derive(Default)]

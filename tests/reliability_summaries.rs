@@ -47,7 +47,11 @@ fn records_outside_the_plan_are_refused() {
     for (field, value, what) in [
         ("dataset", Value::from(7), "has dataset 7, the plan has 2"),
         ("h_e", Value::from(6), "has H_E = 6, not in the grid"),
-        ("garnet", Value::from(0), "has a garnet on the Highway"),
+        (
+            "garnet",
+            Value::from(0),
+            "has a garnet (MDP index) on highway",
+        ),
         (
             "algorithm",
             Value::from("rcal"),

@@ -5,6 +5,8 @@
 //! after a resume that finds some prefixes done; and in two shards merged. The prefix models
 //! themselves score as the separate fits, bit for bit, also when the booster stops early.
 
+mod common;
+use common::records;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -126,14 +128,6 @@ fn highway_sweep(overrides: Value) -> ExperimentConfig {
         ROUNDS.iter().map(|&r| json!(r)).collect(),
     )];
     c
-}
-
-fn records(dir: &Path) -> Vec<RunRecord> {
-    std::fs::read_to_string(dir.join("runs.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
 }
 
 /// The records by identity, without their time, `T` as bits.

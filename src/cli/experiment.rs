@@ -14,6 +14,7 @@ use rcal::experiments::{
     Shard, Summary, Sweep,
 };
 use rcal::mdp::SparseMdp;
+use rcal::registry::Registry;
 use serde_json::Value;
 
 /// How the output lists name the figures: the plots, or that this build has none.
@@ -55,18 +56,19 @@ pub struct ExperimentArgs {
 /// The protocol's options, shared by `rcal experiment` and `rcal tune`.
 #[derive(Debug, Args)]
 pub(super) struct ProtocolArgs {
-    /// The experiment: highway, highway-random, garnet, garnet-random, or mdp (the protocol on
-    /// the MDP file given by --mdp).
-    #[arg(value_parser = parse_kind)]
-    pub(super) experiment: ExperimentKind,
+    /// The experiment: highway, highway-random, garnet, garnet-random, mdp (the protocol on
+    /// the MDP file given by --mdp), or the name of an environment registered in this binary's
+    /// registry (its options with --env KEY=VALUE).
+    pub(super) experiment: String,
     /// quick (a first look, well under a minute) or paper (the full protocol).
     #[arg(long, default_value = "quick", value_parser = parse_preset)]
     pub(super) preset: Preset,
     /// Datasets per H_E (and per Garnet) [quick: 10 on the Highway, 5 on Garnets; paper: 100].
     #[arg(long)]
     datasets: Option<usize>,
-    /// Garnets (Garnet experiments only) [quick: 3, paper: 100].
-    #[arg(long)]
+    /// Garnets (Garnet experiments), or MDPs of a registered environment [quick: 3 Garnets,
+    /// paper: 100; a registered environment: 1].
+    #[arg(long, visible_alias = "mdps")]
     garnets: Option<usize>,
     /// The H_E grid, comma-separated [Highway paper: 5,10,20,30,50,70,100; Garnet paper:
     /// 10,25,50,100,200,400].
@@ -95,7 +97,11 @@ pub(super) struct ProtocolArgs {
     /// state), rewarded_states [all drawn, sigma 1, uniform centres].
     #[arg(long = "garnet", value_name = "KEY=VALUE")]
     garnet: Vec<String>,
-    /// Expert trajectories per dataset, K_E [Highway and mdp: 5, Garnets: 1].
+    /// Set an option of a registered environment, KEY=VALUE (repeatable) [its type's defaults].
+    #[arg(long = "env", value_name = "KEY=VALUE")]
+    env: Vec<String>,
+    /// Expert trajectories per dataset, K_E [Highway, mdp and registered environments: 5,
+    /// Garnets: 1].
     #[arg(long)]
     expert_trajectories: Option<usize>,
     /// The mdp experiment's MDP: a file of the rcal-mdp/1 format (see `rcal mdp solve --help`);
@@ -103,8 +109,8 @@ pub(super) struct ProtocolArgs {
     /// changed file is refused when resuming.
     #[arg(long, value_name = "FILE.json")]
     pub(super) mdp: Option<PathBuf>,
-    /// Uniform-policy trajectories added to D_P (mdp and the -random experiments) [mdp: 0,
-    /// -random: 100].
+    /// Uniform-policy trajectories added to D_P (mdp, registered environments and the -random
+    /// experiments) [mdp and registered environments: 0, -random: 100].
     #[arg(long, value_name = "N")]
     random_trajectories: Option<usize>,
     /// Their length [10].
@@ -137,9 +143,14 @@ pub(super) enum ShardArg {
     Slurm(Option<usize>),
 }
 
-fn parse_kind(s: &str) -> Result<ExperimentKind, String> {
-    s.parse()
-        .map_err(|e: experiments::ExperimentError| e.to_string())
+impl ProtocolArgs {
+    /// The experiment kind its name gives: a built-in experiment, else a registered
+    /// environment (checked against the registry by [`protocol_config`]).
+    pub(super) fn kind(&self) -> ExperimentKind {
+        self.experiment
+            .parse()
+            .unwrap_or(ExperimentKind::Environment)
+    }
 }
 fn parse_preset(s: &str) -> Result<Preset, String> {
     s.parse()
@@ -172,13 +183,14 @@ pub(super) fn invalid(message: String) -> rcal::Error {
 
 /// The mdp experiment's MDP, read from `--mdp` (`None` on the other experiments).
 pub(super) fn user_mdp(args: &ProtocolArgs) -> rcal::Result<Option<SparseMdp>> {
-    match (&args.mdp, args.experiment) {
+    match (&args.mdp, args.kind()) {
         (Some(path), ExperimentKind::Mdp) => Ok(Some(rcal::mdp::format::load(path)?)),
         (None, ExperimentKind::Mdp) => Err(invalid(
             "the mdp experiment runs on your MDP: give its file with --mdp FILE.json (the rcal-mdp/1 format)".into(),
         )),
-        (Some(_), kind) => Err(invalid(format!(
-            "--mdp applies to the mdp experiment only ({kind} runs on its own MDPs)"
+        (Some(_), _) => Err(invalid(format!(
+            "--mdp applies to the mdp experiment only ({} runs on its own MDPs)",
+            args.experiment
         ))),
         (None, _) => Ok(None),
     }
@@ -188,8 +200,9 @@ pub(super) fn user_mdp(args: &ProtocolArgs) -> rcal::Result<Option<SparseMdp>> {
 fn configure(
     args: &ExperimentArgs,
     mdp: Option<&SparseMdp>,
+    registry: &Registry,
 ) -> rcal::Result<(ExperimentConfig, RunOptions)> {
-    let mut config = protocol_config(&args.protocol, mdp)?;
+    let mut config = protocol_config(&args.protocol, mdp, registry)?;
     for s in &args.sweep {
         config.sweeps.push(s.parse::<Sweep>()?);
     }
@@ -247,26 +260,72 @@ pub(super) fn resolve_threads(threads: Option<usize>) -> rcal::Result<Option<usi
     Ok(threads)
 }
 
+/// The configuration of the registered environment `args.experiment` with the options of
+/// `--env` (refused when `registry` has no environment of that name).
+fn environment_config(args: &ProtocolArgs, registry: &Registry) -> rcal::Result<ExperimentConfig> {
+    if !registry.has_environment(&args.experiment) {
+        let registered = registry.environments();
+        let known: Vec<&str> = (ExperimentKind::ALL.iter().map(|k| k.name()))
+            .chain(["mdp"])
+            .collect();
+        return Err(invalid(format!(
+            "unknown experiment `{}` (known: {}; registered environments: {})",
+            args.experiment,
+            known.join(", "),
+            if registered.is_empty() {
+                "none".to_string()
+            } else {
+                registered.join(", ")
+            }
+        )));
+    }
+    let mut options = serde_json::Map::new();
+    for s in &args.env {
+        let (k, v) = experiments::parse_assignment(s, "--env")?;
+        if options
+            .insert(k.to_string(), experiments::parse_value(v, s)?)
+            .is_some()
+        {
+            return Err(invalid(format!("--env `{k}` is set twice")));
+        }
+    }
+    let (_, options) = registry.make_environment(&args.experiment, &options)?;
+    Ok(ExperimentConfig::for_environment(
+        &args.experiment,
+        options,
+        args.preset,
+    ))
+}
+
 /// The experiment configuration of the protocol's options, without sweeps.
 pub(super) fn protocol_config(
     args: &ProtocolArgs,
     mdp: Option<&SparseMdp>,
+    registry: &Registry,
 ) -> rcal::Result<ExperimentConfig> {
+    let kind = args.kind();
     let mut config = match (mdp, &args.mdp) {
         (Some(m), Some(path)) => {
             let mut c = ExperimentConfig::for_mdp(m, args.preset);
             c.mdp = c.mdp.map(|s| s.with_path(path.display().to_string()));
             c
         }
-        _ => ExperimentConfig::preset(args.experiment, args.preset),
+        _ if kind == ExperimentKind::Environment => environment_config(args, registry)?,
+        _ => ExperimentConfig::preset(kind, args.preset),
     };
+    if !args.env.is_empty() && kind != ExperimentKind::Environment {
+        return Err(invalid(format!(
+            "--env sets the options of a registered environment, not of {} (the Garnets' are --garnet KEY=VALUE)",
+            args.experiment
+        )));
+    }
     if let Some(d) = args.datasets {
         config.datasets = d;
     }
     if let Some(g) = args.garnets {
-        if !args.experiment.is_garnet() {
+        if !config.is_family() {
             return Err(invalid(format!(
-                "--garnets applies to the Garnet experiments only ({} runs on one MDP)",
+                "--garnets applies to the Garnet experiments and registered environments only ({} runs on one MDP)",
                 args.experiment
             )));
         }
@@ -281,7 +340,7 @@ pub(super) fn protocol_config(
     if let Some(s) = args.seed {
         config.seed = s;
     }
-    if !args.garnet.is_empty() && !args.experiment.is_garnet() {
+    if !args.garnet.is_empty() && !kind.is_garnet() {
         return Err(invalid(format!(
             "--garnet applies to the Garnet experiments only, not {}",
             args.experiment
@@ -295,7 +354,10 @@ pub(super) fn protocol_config(
         config.expert_trajectories = k;
     }
     let random = args.random_trajectories.is_some() || args.random_length.is_some();
-    if random && !config.adds_random() && args.experiment != ExperimentKind::Mdp {
+    if random
+        && !config.adds_random()
+        && !matches!(kind, ExperimentKind::Mdp | ExperimentKind::Environment)
+    {
         return Err(invalid(format!(
             "--random-trajectories and --random-length apply to mdp and the -random experiments ({} adds none: use {}-random)",
             args.experiment, args.experiment
@@ -327,9 +389,9 @@ pub(super) fn protocol_config(
 }
 
 /// Run `rcal experiment`.
-pub fn run(args: ExperimentArgs, registry: &rcal::registry::Registry) -> rcal::Result<()> {
+pub fn run(args: ExperimentArgs, registry: &Registry) -> rcal::Result<()> {
     let mdp = user_mdp(&args.protocol)?;
-    let (config, options) = configure(&args, mdp.as_ref())?;
+    let (config, options) = configure(&args, mdp.as_ref(), registry)?;
     // The mdp experiment on the file's MDP, its expert checked (the criterion must be defined).
     let experiment = match mdp {
         Some(m) => experiments::Experiment::on_mdp(config.clone(), m)?,

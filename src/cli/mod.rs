@@ -74,7 +74,26 @@ enum Command {
 /// Parse the command line, run it with the algorithms of `registry`, and turn any error into a
 /// one-line message and exit code 1.
 pub fn main(registry: Registry) -> ExitCode {
-    let cli = Cli::parse();
+    run(registry, std::env::args_os())
+}
+
+/// [`main`] on the arguments `args` (the first is the program's name), as from a command line:
+/// `rcal::cli::run(registry, ["rcal", "experiment", "highway", "--dry-run"])`. Help and
+/// version requests print and return success; a malformed command line prints clap's message
+/// and returns its exit code (2).
+pub fn run<I, T>(registry: Registry, args: I) -> ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let cli = match Cli::try_parse_from(args) {
+        Ok(cli) => cli,
+        Err(e) => {
+            // help and version go to stdout, errors to stderr, as `Cli::parse` does
+            let _ = e.print();
+            return ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(2));
+        }
+    };
     let result = match cli.command {
         Command::Mdp(c) => mdp::run(c),
         Command::Experiment(a) => experiment::run(*a, &registry),

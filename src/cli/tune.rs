@@ -76,7 +76,7 @@ fn parse_grid(s: &str) -> rcal::Result<Sweep> {
 /// Run `rcal tune`.
 pub fn run(args: TuneArgs, registry: &rcal::registry::Registry) -> rcal::Result<()> {
     let mdp = user_mdp(&args.protocol)?;
-    let base = protocol_config(&args.protocol, mdp.as_ref())?;
+    let base = protocol_config(&args.protocol, mdp.as_ref(), registry)?;
     if let Some(m) = &mdp {
         // The mdp experiment's MDP is read again from its file by each experiment: check it once
         // here, with its expert (the criterion must be defined).
@@ -182,8 +182,8 @@ fn dry_run(tune: &Tune<'_>, options: &TuneOptions) -> rcal::Result<()> {
         ));
     }
     let test_runs = base.algorithms.len() * cells * base.datasets;
-    let mdps = if base.experiment.is_garnet() {
-        format!("{} Garnets x ", base.num_mdps())
+    let mdps = if base.is_family() {
+        format!("{} MDPs x ", base.num_mdps())
     } else {
         String::new()
     };

@@ -35,6 +35,27 @@ pub enum ExperimentKind {
     /// that is not 0.
     #[serde(rename = "mdp")]
     Mdp,
+    /// The protocol on an environment of your own, registered by name
+    /// ([`Registry::environment`](crate::registry::Registry::environment),
+    /// [`ExperimentConfig::for_environment`], `rcal experiment NAME` from a binary whose
+    /// registry has it): its MDPs `0..garnets`, `D_P = D_E`, plus `random_trajectories`
+    /// uniform-policy trajectories when that is not 0. [`ExperimentConfig::environment`] names
+    /// it.
+    #[serde(rename = "environment")]
+    Environment,
+}
+
+/// What identifies a registered environment in an experiment's configuration: its name and its
+/// options (every field of its type, defaults included, as the registry reports them). Both are
+/// part of the configuration's id.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvironmentSource {
+    /// The name it is registered under.
+    pub name: String,
+    /// Its options.
+    #[serde(default)]
+    pub options: Map<String, Value>,
 }
 
 impl ExperimentKind {
@@ -55,6 +76,7 @@ impl ExperimentKind {
             ExperimentKind::Garnet => "garnet",
             ExperimentKind::GarnetRandom => "garnet-random",
             ExperimentKind::Mdp => "mdp",
+            ExperimentKind::Environment => "environment",
         }
     }
 
@@ -72,25 +94,24 @@ impl ExperimentKind {
         )
     }
 
-    /// The environment family: 0 for the Highway, 1 for Garnets. Expert datasets are drawn from
-    /// streams keyed by the family, not by the experiment, so `highway` and `highway-random`
-    /// (and `garnet`, `garnet-random`) share their expert datasets `D_E`, as in the paper.
-    /// The `mdp` experiment is family 2.
-    pub(crate) fn family(self) -> u64 {
+    /// The environment family of a built-in experiment: 0 for the Highway, 1 for Garnets, 2 for
+    /// `mdp` (a registered environment's is [`ExperimentConfig::family`]).
+    fn family(self) -> u64 {
         match self {
             ExperimentKind::Mdp => 2,
             _ => u64::from(self.is_garnet()),
         }
     }
 
-    /// A stable code of the experiment, for random-stream coordinates.
-    pub(crate) fn code(self) -> u64 {
+    /// A stable code of a built-in experiment, for random-stream coordinates.
+    fn code(self) -> u64 {
         match self {
             ExperimentKind::Highway => 0,
             ExperimentKind::HighwayRandom => 1,
             ExperimentKind::Garnet => 2,
             ExperimentKind::GarnetRandom => 3,
             ExperimentKind::Mdp => 4,
+            ExperimentKind::Environment => 5,
         }
     }
 }
@@ -336,6 +357,11 @@ pub struct ExperimentConfig {
     /// unchanged).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mdp: Option<MdpSource>,
+    /// The registered environment of [`ExperimentKind::Environment`]: its name and options
+    /// (part of the [`id`](Self::id)); `None` on the other experiments (and then not written,
+    /// so their ids are unchanged).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub environment: Option<EnvironmentSource>,
     /// `true` for the validation datasets of [`Tune`](super::Tune): every data stream's key, and
     /// the algorithms' own streams', gets the coordinate [`VALIDATION`](super::VALIDATION) appended (see
     /// [`dataset_streams`](super::dataset_streams)), so the datasets are disjoint from the test
@@ -389,6 +415,7 @@ impl ExperimentConfig {
             gamma: 0.99,
             garnet: GarnetParams::default(),
             mdp: None,
+            environment: None,
             validation: false,
             algorithm_overrides: BTreeMap::new(),
         }
@@ -407,19 +434,81 @@ impl ExperimentConfig {
         }
     }
 
-    /// `true` when `D_P` adds random-policy trajectories: on the `-random` experiments, and on
-    /// `mdp` when `random_trajectories` is not 0.
-    pub fn adds_random(&self) -> bool {
-        self.experiment.adds_random()
-            || (self.experiment == ExperimentKind::Mdp && self.random_trajectories > 0)
+    /// The protocol on the environment registered as `name` with `options` (as the registry
+    /// reports them: [`Registry::make_environment`](crate::registry::Registry::make_environment))
+    /// under `preset`: the Highway's sizes (`K`, the `H_E` grid, `K_E = 5`), one MDP (set
+    /// `garnets` to run on MDPs `0..garnets`), `gamma = 0.99` (the MDPs are run at the
+    /// configuration's `gamma`), no random trajectories (set `random_trajectories` to add
+    /// some). Run it with [`Experiment::with_registry`](super::Experiment::with_registry).
+    pub fn for_environment(
+        name: impl Into<String>,
+        options: Map<String, Value>,
+        preset: Preset,
+    ) -> Self {
+        ExperimentConfig {
+            random_trajectories: 0,
+            environment: Some(EnvironmentSource {
+                name: name.into(),
+                options,
+            }),
+            ..ExperimentConfig::preset(ExperimentKind::Environment, preset)
+        }
     }
 
-    /// The number of MDPs: `garnets` on the Garnet experiments, 1 on the Highway.
+    /// The experiment's name: a built-in experiment's ([`ExperimentKind::name`]), or the name
+    /// a registered environment is registered under.
+    pub fn name(&self) -> &str {
+        match (&self.experiment, &self.environment) {
+            (ExperimentKind::Environment, Some(e)) => &e.name,
+            (kind, _) => kind.name(),
+        }
+    }
+
+    /// `true` when `D_P` adds random-policy trajectories: on the `-random` experiments, and on
+    /// `mdp` and registered environments when `random_trajectories` is not 0.
+    pub fn adds_random(&self) -> bool {
+        self.experiment.adds_random() || (self.optional_random() && self.random_trajectories > 0)
+    }
+
+    /// `true` on the experiments whose random trajectories are optional (`mdp`, registered
+    /// environments: `random_trajectories` may be 0).
+    fn optional_random(&self) -> bool {
+        matches!(
+            self.experiment,
+            ExperimentKind::Mdp | ExperimentKind::Environment
+        )
+    }
+
+    /// `true` when the experiment runs on a family of MDPs, each run recording its MDP's index
+    /// (its `garnet`): the Garnet experiments and registered environments.
+    pub fn is_family(&self) -> bool {
+        self.experiment.is_garnet() || self.experiment == ExperimentKind::Environment
+    }
+
+    /// The number of MDPs: `garnets` on the Garnet experiments and registered environments, 1
+    /// on the Highway and `mdp`.
     pub fn num_mdps(&self) -> usize {
-        if self.experiment.is_garnet() {
-            self.garnets
-        } else {
-            1
+        if self.is_family() { self.garnets } else { 1 }
+    }
+
+    /// The environment family, a coordinate of the data streams' keys: 0 for the Highway, 1 for
+    /// Garnets, 2 for `mdp`, and the FNV-1a hash of its name for a registered environment. Expert
+    /// datasets are drawn from streams keyed by the family, not by the experiment, so `highway`
+    /// and `highway-random` (and `garnet`, `garnet-random`) share their expert datasets `D_E`,
+    /// as in the paper.
+    pub(crate) fn family(&self) -> u64 {
+        match (&self.experiment, &self.environment) {
+            (ExperimentKind::Environment, Some(e)) => fnv1a(e.name.as_bytes()),
+            (kind, _) => kind.family(),
+        }
+    }
+
+    /// A stable code of the experiment, a coordinate of the algorithms' streams' keys: 0 to 4
+    /// for the built-in experiments, the FNV-1a hash of its name for a registered environment.
+    pub(crate) fn code(&self) -> u64 {
+        match (&self.experiment, &self.environment) {
+            (ExperimentKind::Environment, Some(e)) => fnv1a(e.name.as_bytes()),
+            (kind, _) => kind.code(),
         }
     }
 
@@ -449,11 +538,14 @@ impl ParamGuard for ExperimentConfig {
     fn check(&self) -> Result<(), ParamError> {
         params::at_least_one("datasets", self.datasets)?;
         params::at_least_one("garnets", self.garnets)?;
-        if !self.experiment.is_garnet() && self.garnets != 1 {
+        if !self.is_family() && self.garnets != 1 {
             return Err(ParamError::new(
                 "garnets",
                 self.garnets,
-                "the Highway is one MDP: garnets must be 1 (it counts Garnets on the Garnet experiments)",
+                format!(
+                    "{} is one MDP: garnets must be 1 (it counts the MDPs of the Garnet experiments and of registered environments)",
+                    self.name()
+                ),
             ));
         }
         if self.horizons.is_empty() {
@@ -476,8 +568,8 @@ impl ParamGuard for ExperimentConfig {
             return Err(ParamError::new("algorithms", a, "is listed twice"));
         }
         params::at_least_one("expert_trajectories", self.expert_trajectories)?;
-        // The `mdp` experiment adds random trajectories only when asked (0: none).
-        if self.experiment != ExperimentKind::Mdp {
+        // `mdp` and registered environments add random trajectories only when asked (0: none).
+        if !self.optional_random() {
             params::at_least_one("random_trajectories", self.random_trajectories)?;
         }
         match (self.experiment, &self.mdp) {
@@ -494,6 +586,32 @@ impl ParamGuard for ExperimentConfig {
                     "mdp",
                     &m.hash,
                     format!("is the mdp experiment's MDP: {kind} runs on its own MDPs"),
+                ));
+            }
+        }
+        match (self.experiment, &self.environment) {
+            (ExperimentKind::Environment, None) => {
+                return Err(ParamError::new(
+                    "environment",
+                    "null",
+                    "the environment experiment needs its environment's name: start from ExperimentConfig::for_environment",
+                ));
+            }
+            (ExperimentKind::Environment, Some(e)) => {
+                if e.name.parse::<ExperimentKind>().is_ok() || e.name == "environment" {
+                    return Err(ParamError::new(
+                        "environment",
+                        &e.name,
+                        "is the name of a built-in experiment: register your environment under another name",
+                    ));
+                }
+            }
+            (_, None) => {}
+            (kind, Some(e)) => {
+                return Err(ParamError::new(
+                    "environment",
+                    &e.name,
+                    format!("is a registered environment: {kind} runs on its own MDPs"),
                 ));
             }
         }

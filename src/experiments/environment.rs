@@ -51,7 +51,7 @@ pub fn dataset_streams(
     let key = |tag: u64| {
         let mut k = vec![
             tag,
-            config.experiment.family(),
+            config.family(),
             garnet as u64,
             h_e as u64,
             dataset as u64,
@@ -167,6 +167,26 @@ impl Environment for MdpFile {
     }
 }
 
+/// A registered environment's MDPs at the configuration's `gamma` (what
+/// [`Experiment::with_registry`](super::Experiment::with_registry) runs on).
+pub(crate) struct AtGamma<E> {
+    pub(crate) inner: E,
+    pub(crate) gamma: f64,
+}
+
+impl<E: Environment> Environment for AtGamma<E> {
+    fn mdp(&self, index: usize, seed: u64) -> Result<SparseMdp> {
+        with_gamma(self.inner.mdp(index, seed)?, self.gamma)
+    }
+
+    fn solved_expert(&self, index: usize, seed: u64) -> Option<Solution> {
+        // an expert solved at another discount is not this MDP's
+        let expert = self.inner.solved_expert(index, seed)?;
+        let own = self.inner.mdp(index, seed).ok()?.gamma();
+        (own == self.gamma).then_some(expert)
+    }
+}
+
 /// `mdp` at the configuration's `gamma` (unchanged when it is the MDP's own).
 pub(crate) fn with_gamma(mdp: SparseMdp, gamma: f64) -> Result<SparseMdp> {
     if mdp.gamma() == gamma {
@@ -210,6 +230,11 @@ impl Environment for StandardEnvironment {
         if self.experiment == ExperimentKind::Mdp {
             return Err(Error::Other(
                 "the mdp experiment runs on an MDP of your own, not a standard one: run it with Experiment::on_mdp (or Experiment::new on a configuration with the MDP's file)".into(),
+            ));
+        }
+        if self.experiment == ExperimentKind::Environment {
+            return Err(Error::Other(
+                "the experiment runs on a registered environment, not a standard one: run it with Experiment::with_registry on a registry that has it".into(),
             ));
         }
         if self.experiment.is_garnet() {

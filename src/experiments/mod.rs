@@ -15,6 +15,7 @@
 //! | `garnet` | `G` structured Garnets | 1 expert trajectory of length `H_E` | `D_E` |
 //! | `garnet-random` | the same | the same | `D_E` + 100 uniform-policy trajectories of length 10 |
 //! | `mdp` | an MDP of your own ([`Experiment::on_mdp`], `rcal experiment mdp --mdp FILE.json`) | `K_E = 5` expert trajectories of length `H_E` | `D_E`, + `random_trajectories` uniform-policy trajectories when not 0 |
+//! | a registered environment ([`ExperimentKind::Environment`]) | MDPs `0..garnets` of an environment of your own ([`Registry::environment`](crate::registry::Registry::environment), [`ExperimentConfig::for_environment`], `rcal experiment NAME --env KEY=VALUE` from a binary whose registry has it) | the same | the same |
 //!
 //! Every trajectory starts from a uniformly drawn state.
 //!
@@ -30,8 +31,9 @@
 //! | the random-policy trajectories | `[3, family, g, H_E, k]` |
 //! | the algorithm's own stream (`fit`'s `rng`) | `[4, experiment, g, H_E, k, fnv(algorithm), fnv(sweep)]` |
 //!
-//! `family` is 0 on the Highway, 1 on Garnets and 2 on `mdp`, `g = 0` on the Highway and `mdp`,
-//! `k` the dataset, `experiment` 0 to 4 in the order of the table above, `fnv` the 64-bit FNV-1a
+//! `family` is 0 on the Highway, 1 on Garnets, 2 on `mdp` and `fnv(name)` on a registered
+//! environment, `g = 0` on the Highway and `mdp`, `k` the dataset, `experiment` 0 to 4 in the
+//! order of the table above (`fnv(name)` on a registered environment), `fnv` the 64-bit FNV-1a
 //! hash of the algorithm's name and of the swept values as JSON (less a prefix key: see "Prefix
 //! sweeps" below). So the datasets at one `(g, H_E, k)` are the same for every algorithm and every
 //! swept value (algorithms are compared on identical data), and the `-random` experiments add
@@ -118,8 +120,8 @@ mod summary;
 pub mod tune;
 
 pub use config::{
-    DEFAULT_ALGORITHMS, ExperimentConfig, ExperimentKind, GARNET_HORIZONS, HIGHWAY_HORIZONS,
-    Preset, Shard, Sweep, parse_assignment, parse_value,
+    DEFAULT_ALGORITHMS, EnvironmentSource, ExperimentConfig, ExperimentKind, GARNET_HORIZONS,
+    HIGHWAY_HORIZONS, Preset, Shard, Sweep, parse_assignment, parse_value,
 };
 pub use environment::{
     DatasetStreams, Environment, MdpSource, StandardEnvironment, VALIDATION, dataset,

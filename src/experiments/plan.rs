@@ -392,7 +392,7 @@ impl Plan {
         Ok(Plan {
             variants,
             applies,
-            garnet: config.experiment.is_garnet(),
+            garnet: config.is_family(),
             mdps: config.num_mdps(),
             horizons: config.horizons.clone(),
             datasets: config.datasets,

@@ -13,7 +13,7 @@ use serde_json::{Map, Value};
 use super::ExperimentError;
 use super::config::{ExperimentConfig, ExperimentKind, Shard, fnv1a};
 use super::environment::{
-    Environment, MdpFile, SolvedMdp, StandardEnvironment, TAG_FIT, dataset, with_gamma,
+    AtGamma, Environment, MdpFile, SolvedMdp, StandardEnvironment, TAG_FIT, dataset, with_gamma,
 };
 use super::plan::{Applicability, Builder, Plan, RunKey, RunSpec, Series};
 use super::records::{self, RunRecord, Writer};
@@ -94,8 +94,8 @@ impl<T: Observer + ?Sized> RunObserver for T {
 /// What an experiment is about to do, for [`RunObserver::experiment_started`].
 #[derive(Debug, Clone)]
 pub struct PlanInfo {
-    /// The experiment.
-    pub experiment: ExperimentKind,
+    /// The experiment's name ([`ExperimentConfig::name`]).
+    pub experiment: String,
     /// The output folder.
     pub out: PathBuf,
     /// The worker threads.
@@ -154,6 +154,9 @@ impl RunOptions {
 pub struct Experiment<'a> {
     config: ExperimentConfig,
     environment: Box<dyn Environment + 'a>,
+    /// Why the experiment cannot run on its environment (a registered environment without the
+    /// registry that has it), reported by [`plan`](Experiment::plan).
+    environment_error: Option<String>,
     builder: Box<Builder<'a>>,
 }
 
@@ -170,7 +173,9 @@ impl<'a> Experiment<'a> {
     ///
     /// On the `mdp` experiment, the MDP is read from the configuration's recorded file
     /// ([`MdpSource::path`](super::MdpSource::path)) and checked against its hash when the runs
-    /// start; to give the MDP itself, use [`on_mdp`](Self::on_mdp).
+    /// start; to give the MDP itself, use [`on_mdp`](Self::on_mdp). A registered environment
+    /// ([`ExperimentKind::Environment`]) needs the registry that has it:
+    /// [`with_registry`](Self::with_registry).
     pub fn new(config: ExperimentConfig) -> Self {
         let environment: Box<dyn Environment + 'a> = if config.experiment == ExperimentKind::Mdp {
             Box::new(MdpFile {
@@ -180,9 +185,16 @@ impl<'a> Experiment<'a> {
         } else {
             Box::new(StandardEnvironment::of(&config))
         };
+        let environment_error = (config.experiment == ExperimentKind::Environment).then(|| {
+            format!(
+                "the experiment runs on the registered environment `{}`: run it with Experiment::with_registry on a registry that has it",
+                config.name()
+            )
+        });
         Experiment {
             config,
             environment,
+            environment_error,
             builder: Box::new(registry::build),
         }
     }
@@ -242,6 +254,7 @@ impl<'a> Experiment<'a> {
     /// Run on the MDPs of `environment` instead (MDP `i` for `i` in `0..num_mdps`).
     pub fn with_environment(mut self, environment: impl Environment + 'a) -> Self {
         self.environment = Box::new(environment);
+        self.environment_error = None;
         self
     }
 
@@ -255,8 +268,69 @@ impl<'a> Experiment<'a> {
         self
     }
 
-    /// Make the algorithms with `registry` (the built-ins and your own components).
-    pub fn with_registry(self, registry: &'a registry::Registry) -> Self {
+    /// Make the algorithms with `registry` (the built-ins and your own components), and, on a
+    /// registered environment ([`ExperimentKind::Environment`]), run on the MDPs of the
+    /// registry's environment of that name and options, at the configuration's `gamma`.
+    ///
+    /// ```
+    /// use rcal::environment::Environment;
+    /// use rcal::experiments::{Experiment, ExperimentConfig, Preset, RunOptions};
+    /// use rcal::registry::Registry;
+    ///
+    /// /// Two states, action 1 switches them; `reward` in state 1 (its one option).
+    /// #[derive(serde::Serialize, serde::Deserialize)]
+    /// #[serde(default, deny_unknown_fields)]
+    /// struct Switch {
+    ///     reward: f64,
+    /// }
+    /// impl Default for Switch {
+    ///     fn default() -> Self {
+    ///         Switch { reward: 1.0 }
+    ///     }
+    /// }
+    /// impl Environment for Switch {
+    ///     fn mdp(&self, _index: usize, _seed: u64) -> rcal::Result<rcal::mdp::SparseMdp> {
+    ///         let r = self.reward;
+    ///         Ok(rcal::mdp::format::from_str(&format!(
+    ///             r#"{{"format": "rcal-mdp/1", "num_states": 2, "num_actions": 2, "gamma": 0.9,
+    ///                 "rewards": [[0, 0], [{r}, {r}]],
+    ///                 "transitions": [[[[0, 1]], [[1, 1]]], [[[1, 1]], [[0, 1]]]]}}"#
+    ///         ))?)
+    ///     }
+    /// }
+    ///
+    /// let mut registry = Registry::builtin();
+    /// registry.environment::<Switch>("switch");
+    /// let options = serde_json::json!({"reward": 2.0});
+    /// let (_, options) = registry.make_environment("switch", options.as_object().unwrap())?;
+    /// let mut config = ExperimentConfig::for_environment("switch", options, Preset::Quick);
+    /// config.algorithms = vec!["rcal".into(), "tree".into()];
+    /// config.horizons = vec![5];
+    /// config.datasets = 2;
+    /// # let dir = std::env::temp_dir().join(format!("rcal-doc-registered-{}", std::process::id()));
+    /// # let out = dir.to_str().unwrap();
+    /// let summary = Experiment::new(config)
+    ///     .with_registry(&registry)
+    ///     .run(&RunOptions::new(out), &())?;
+    /// assert_eq!(summary.finished_runs, 2 * 2);
+    /// # std::fs::remove_dir_all(&dir).ok();
+    /// # Ok::<(), rcal::Error>(())
+    /// ```
+    pub fn with_registry(mut self, registry: &'a registry::Registry) -> Self {
+        if let (ExperimentKind::Environment, Some(source)) =
+            (self.config.experiment, &self.config.environment)
+        {
+            match registry.make_environment(&source.name, &source.options) {
+                Ok((inner, _)) => {
+                    self.environment = Box::new(AtGamma {
+                        inner,
+                        gamma: self.config.gamma,
+                    });
+                    self.environment_error = None;
+                }
+                Err(e) => self.environment_error = Some(e.to_string()),
+            }
+        }
         self.with_builder(move |name: &str, overrides: &Map<String, Value>| {
             registry.build(name, overrides)
         })
@@ -271,6 +345,9 @@ impl<'a> Experiment<'a> {
     /// to, without running anything.
     pub fn plan(&self) -> Result<Plan> {
         self.config.check()?;
+        if let Some(e) = &self.environment_error {
+            return Err(ExperimentError::Invalid(e.clone()).into());
+        }
         Plan::new(&self.config, &*self.builder)
     }
 
@@ -288,7 +365,7 @@ impl<'a> Experiment<'a> {
         // One process per folder: held until the summary is written.
         let _lock = crate::lock::FolderLock::exclusive(out)?;
         let manifest = Manifest {
-            experiment: config.experiment.name().to_string(),
+            experiment: config.name().to_string(),
             config_id: config.id(),
             rcal_version: env!("CARGO_PKG_VERSION").to_string(),
             expected_runs: plan.total_runs(),
@@ -368,7 +445,7 @@ impl<'a> Experiment<'a> {
             .build()
             .map_err(|e| Error::Other(format!("cannot start the worker threads: {e}")))?;
         observer.experiment_started(&PlanInfo {
-            experiment: config.experiment,
+            experiment: config.name().to_string(),
             out: out.clone(),
             threads: pool.current_num_threads(),
             shard: options.shard,
@@ -466,6 +543,9 @@ impl Shared<'_> {
             return;
         }
         let name = match self.plan.garnet_of(index) {
+            Some(g) if self.config.experiment == ExperimentKind::Environment => {
+                format!("{} MDP {g}", self.config.name())
+            }
             Some(g) => format!("garnet {g}"),
             None if self.config.experiment == ExperimentKind::Mdp => "the MDP".to_string(),
             None => format!("the {} MDP", self.config.experiment),
@@ -522,7 +602,7 @@ impl Shared<'_> {
         let variant = &self.plan.variants[spec.variant];
         let mut key = vec![
             TAG_FIT,
-            self.config.experiment.code(),
+            self.config.code(),
             spec.mdp as u64,
             spec.h_e as u64,
             spec.dataset as u64,
@@ -631,7 +711,7 @@ impl Shared<'_> {
             }
         };
         RunRecord {
-            experiment: self.config.experiment.name().to_string(),
+            experiment: self.config.name().to_string(),
             algorithm: variant.series.algorithm.clone(),
             h_e: spec.h_e,
             dataset: spec.dataset,

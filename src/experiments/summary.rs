@@ -79,12 +79,12 @@ impl Manifest {
                 record.dataset, c.datasets
             )
         } else {
-            match (c.experiment.is_garnet(), record.garnet) {
+            match (c.is_family(), record.garnet) {
                 (true, Some(g)) if g < c.garnets => return Ok(()),
                 (true, Some(g)) => format!("has garnet {g}, the plan has {}", c.garnets),
-                (true, None) => "has no garnet on a Garnet experiment".to_string(),
+                (true, None) => format!("has no garnet (MDP index) on {}", c.name()),
                 (false, None) => return Ok(()),
-                (false, Some(_)) => "has a garnet on the Highway".to_string(),
+                (false, Some(_)) => format!("has a garnet (MDP index) on {}", c.name()),
             }
         };
         Err(format!(
@@ -367,7 +367,7 @@ pub(crate) fn settle(records: &[RunRecord]) -> Result<Vec<(String, &RunRecord)>>
 /// The runs of `manifest`'s configuration whose identity is not in `found`, in the plan's order.
 fn missing_runs(manifest: &Manifest, found: &HashSet<&str>) -> Vec<RunKey> {
     let config = &manifest.config;
-    let garnets: Vec<Option<usize>> = if config.experiment.is_garnet() {
+    let garnets: Vec<Option<usize>> = if config.is_family() {
         (0..config.num_mdps()).map(Some).collect()
     } else {
         vec![None]

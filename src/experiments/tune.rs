@@ -366,6 +366,8 @@ struct TuneManifest {
 pub struct Tune<'a> {
     config: TuneConfig,
     builder: Box<Builder<'a>>,
+    /// The registry of [`with_registry`](Tune::with_registry): its environments too.
+    registry: Option<&'a registry::Registry>,
 }
 
 impl std::fmt::Debug for Tune<'_> {
@@ -386,14 +388,17 @@ impl<'a> Tune<'a> {
         Tune {
             config,
             builder: Box::new(registry::build),
+            registry: None,
         }
     }
 
-    /// Make the algorithms with `registry` (the built-ins and your own components).
+    /// Make the algorithms with `registry` (the built-ins and your own components), and take a
+    /// registered environment from it ([`Experiment::with_registry`]).
     pub fn with_registry(mut self, registry: &'a registry::Registry) -> Self {
         self.builder = Box::new(move |name: &str, overrides: &Map<String, Value>| {
             registry.build(name, overrides)
         });
+        self.registry = Some(registry);
         self
     }
 
@@ -506,7 +511,11 @@ impl<'a> Tune<'a> {
 
     fn experiment(&self, config: ExperimentConfig) -> Experiment<'_> {
         let build = &*self.builder;
-        Experiment::new(config).with_builder(move |n: &str, o: &Map<String, Value>| build(n, o))
+        let experiment = match self.registry {
+            Some(r) => Experiment::new(config).with_registry(r),
+            None => Experiment::new(config),
+        };
+        experiment.with_builder(move |n: &str, o: &Map<String, Value>| build(n, o))
     }
 
     /// Run the tuning into `options.out` (see the [module docs](self) for the phases, the

@@ -1,4 +1,5 @@
-//! Helpers of the reliability tests: run the real binary under a memory cap and a deadline.
+//! Helpers of the integration tests: run the real binary under a memory cap and a deadline, read
+//! an experiment folder's runs.
 #![allow(dead_code)]
 
 use std::io::Read;
@@ -153,4 +154,13 @@ pub fn command() -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_rcal"));
     c.env("RAYON_NUM_THREADS", "2");
     c
+}
+
+/// The records of `dir/runs.jsonl`, in file order.
+pub fn records(dir: &Path) -> Vec<rcal::experiments::RunRecord> {
+    std::fs::read_to_string(dir.join("runs.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
 }

@@ -19,6 +19,7 @@ use rcal::evaluation::Evaluator;
 use rcal::experiments::{
     Environment, ExperimentConfig, ExperimentKind, Preset, StandardEnvironment, dataset,
 };
+use rcal::mdp::Memo;
 use rcal::policy::DeterministicPolicy;
 use rcal::rng::seeded;
 
@@ -186,5 +187,38 @@ fn cost_of_the_pinned_runs() {
             (t3 - t2).as_secs_f64() * 1e3,
             2.0 / 3.0 * m * m * m * sol.factorisations as f64 / 1e9,
         );
+    }
+}
+
+/// The fits of one dataset sharing a memo (as the experiment runner gives them) score every
+/// pair exactly as fits on their own: SCIRL computes the Gaussian features and LSPI's first
+/// factorisation, RE and LSPI with the true reward read both.
+#[test]
+fn fits_sharing_a_memo_give_the_same_scores_bit_for_bit() {
+    let config = ExperimentConfig::preset(ExperimentKind::GarnetRandom, Preset::Paper);
+    let env = StandardEnvironment::of(&config);
+    let (g, h_e, d) = (92, 50, 52);
+    let mdp = env.mdp(g, config.seed).unwrap();
+    let evaluator = Evaluator::new(&mdp).unwrap();
+    let expert =
+        DeterministicPolicy::new(evaluator.expert().policy.clone(), mdp.num_actions()).unwrap();
+    let demos = dataset(&config, &mdp, &expert, g, h_e, d).unwrap();
+    let alone = Task::new(&mdp);
+    let memo = Memo::new();
+    let shared = Task::new(&mdp).with_memo(&memo);
+    for (i, name) in ["scirl", "re", "lspi"].into_iter().enumerate() {
+        let a = apprentice(name);
+        let own = a.fit(&alone, &demos, &mut seeded(0)).unwrap();
+        let with = a.fit(&shared, &demos, &mut seeded(0)).unwrap();
+        let (own, with) = (own.scores(&alone).unwrap(), with.scores(&alone).unwrap());
+        assert!(
+            own.iter()
+                .zip(&with)
+                .all(|(a, b)| a.to_bits() == b.to_bits()),
+            "{name}"
+        );
+        // the features and the first factorisation, computed by SCIRL, read by the others
+        assert_eq!(memo.len(), 2, "{name}");
+        assert_eq!(memo.hits(), 2 * i, "{name}");
     }
 }

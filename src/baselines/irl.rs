@@ -16,7 +16,7 @@ use super::lspi::{Lspi, Sample};
 use super::{FeatureSpec, LinearScorer};
 use crate::data::{Demonstrations, Transition};
 use crate::error::Result;
-use crate::mdp::Task;
+use crate::mdp::{MemoKey, Task};
 use crate::model::{Apprentice, FittedModel};
 use crate::params::ParamGuard;
 
@@ -201,7 +201,8 @@ impl<I: Irl> Apprentice for IrlApprentice<I> {
             Some(f) => f,
             None => self.features.pair_features(task, demos)?,
         };
-        let scorer = lspi_scorer(task, features, &samples, &self.lspi)?;
+        let key = self.features.features_key(task, demos);
+        let scorer = lspi_scorer_keyed(task, features, &samples, &self.lspi, key)?;
         Ok(FittedModel::new(
             self.name(),
             self.parameters(),
@@ -220,7 +221,8 @@ pub fn lspi_on_reward(
     lspi: &Lspi,
 ) -> Result<LinearScorer> {
     let samples = label(task, demos, reward);
-    lspi_scorer(task, spec.pair_features(task, demos)?, &samples, lspi)
+    let key = spec.features_key(task, demos);
+    lspi_scorer_keyed(task, spec.pair_features(task, demos)?, &samples, lspi, key)
 }
 
 /// The transitions of `D_P` with their reward `R(s, a)`.
@@ -256,6 +258,34 @@ pub fn lspi_scorer(
         task.num_actions(),
         task.gamma(),
         samples,
+    )?;
+    Ok(LinearScorer {
+        features,
+        weights: solution.weights,
+    })
+}
+
+/// [`lspi_scorer`] on the samples of `D_P` ([`label`]) with the features `key` names
+/// ([`FeatureSpec::features_key`]): with the task's memo, the first factorisation is shared
+/// with the other fits of the dataset ([`Lspi::solve_shared`]); the weights are the same.
+fn lspi_scorer_keyed(
+    task: &Task<'_>,
+    features: Box<dyn Features>,
+    samples: &[Sample],
+    lspi: &Lspi,
+    key: MemoKey,
+) -> Result<LinearScorer> {
+    let Some(memo) = task.memo() else {
+        return lspi_scorer(task, features, samples, lspi);
+    };
+    let solution = lspi.solve_shared(
+        &*features,
+        task.features().view(),
+        task.num_actions(),
+        task.gamma(),
+        samples,
+        memo,
+        key,
     )?;
     Ok(LinearScorer {
         features,

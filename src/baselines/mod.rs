@@ -187,17 +187,33 @@ impl FeatureSpec {
     ) -> Result<Box<dyn Features>> {
         self.check()?;
         Ok(match self.resolve(task) {
-            FeatureKind::Gaussian => Box::new(ald_pairs(
-                task.features().view(),
-                task.num_actions(),
-                demos,
-                &self.ald,
-            )?),
+            FeatureKind::Gaussian => {
+                let make =
+                    || ald_pairs(task.features().view(), task.num_actions(), demos, &self.ald);
+                match task.memo() {
+                    // the same dictionary for every fit of the dataset (SCIRL's LSPI, RE's
+                    // reward and LSPI): computed once
+                    Some(memo) => Box::new(
+                        (*memo.get_or_try_insert(self.features_key(task, demos), make)?).clone(),
+                    ),
+                    None => Box::new(make()?),
+                }
+            }
             _ => Box::new(OneHotPairs {
                 num_states: task.num_states(),
                 num_actions: task.num_actions(),
             }),
         })
+    }
+
+    /// The [`MemoKey`](crate::mdp::MemoKey) of the pair features this spec builds for `task`
+    /// from `demos` (and of what is computed from them alone): the resolved kind, the ALD
+    /// parameters, the task and every transition of `demos`.
+    pub fn features_key(&self, task: &Task<'_>, demos: &Demonstrations) -> crate::mdp::MemoKey {
+        crate::mdp::MemoKey {
+            what: format!("pair features {:?} {:?}", self.resolve(task), self.ald),
+            data: transitions_data(task, demos),
+        }
     }
 
     /// The state features `psi(s)` for `task`, built from `demos` when Gaussian.
@@ -216,6 +232,17 @@ impl FeatureSpec {
             }),
         })
     }
+}
+
+/// The task's [`memo_data`](Task::memo_data), then the number of expert transitions and each
+/// transition of `demos` (expert then extra) as trajectory, step, state, action, next state.
+pub(crate) fn transitions_data(task: &Task<'_>, demos: &Demonstrations) -> Vec<u64> {
+    let mut data = task.memo_data();
+    data.push(demos.expert().len() as u64);
+    for t in demos.expert().iter().chain(demos.extra()) {
+        data.extend([t.trajectory, t.step, t.state, t.action, t.next_state].map(|v| v as u64));
+    }
+    data
 }
 
 /// A linear score `q(s, a) = w . phi(s, a)`: the fitted model of LSPI.

@@ -102,7 +102,12 @@
 //! ## Sharing and memory
 //! Runs are grouped by MDP: each MDP is built (a Garnet generated) and solved for its expert once
 //! per process, when the first of its runs starts, and dropped when its last run ends; rayon's
-//! work stealing keeps about one MDP per thread alive at a time.
+//! work stealing keeps about one MDP per thread alive at a time. The fits of one dataset (one
+//! `H_E` and dataset of an MDP) run one after the other with one [`Memo`](crate::mdp::Memo),
+//! dropped after the last of them, when the runs to do have at least twice as many datasets as
+//! there are threads (else each fit runs on its own): the IRL baselines compute their Gaussian
+//! features and LSPI's first factorisation once per dataset. The results are the same either
+//! way; a run's `seconds` do not count the shared work it read.
 //!
 //! ## References
 //! - B. Piot, M. Geist, O. Pietquin. Boosted and reward-regularized classification for

@@ -469,6 +469,25 @@ impl Plan {
         fits
     }
 
+    /// `fits` (of [`fits`](Self::fits)) grouped by dataset (`H_E` and dataset), in the order of
+    /// each group's first fit: the fits of a group share a [`Memo`](crate::mdp::Memo).
+    pub(crate) fn dataset_groups(fits: Vec<Vec<RunSpec>>) -> Vec<Vec<Vec<RunSpec>>> {
+        let mut groups: Vec<Vec<Vec<RunSpec>>> = Vec::new();
+        let mut index: HashMap<(usize, usize, usize), usize> = HashMap::new();
+        for fit in fits {
+            let first = fit[0];
+            let key = (first.mdp, first.h_e, first.dataset);
+            match index.get(&key) {
+                Some(&i) => groups[i].push(fit),
+                None => {
+                    index.insert(key, groups.len());
+                    groups.push(vec![fit]);
+                }
+            }
+        }
+        groups
+    }
+
     /// Every run, MDP-major then `H_E`, dataset, series.
     pub(crate) fn runs(&self) -> impl Iterator<Item = RunSpec> + '_ {
         (0..self.mdps).flat_map(move |mdp| {

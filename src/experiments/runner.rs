@@ -21,7 +21,7 @@ use super::summary::{Manifest, Summary, write_outputs};
 use crate::error::{Error, Result};
 use crate::evaluation::Evaluator;
 use crate::mdp::SparseMdp;
-use crate::mdp::Task;
+use crate::mdp::{Memo, Task};
 use crate::model::{Apprentice, FittedModel};
 use crate::params::ParamGuard;
 use crate::policy::DeterministicPolicy;
@@ -571,27 +571,40 @@ impl Shared<'_> {
                 Ok(p) => p,
                 Err(e) => return self.fail(context(Error::Other(e.to_string()))),
             };
-        // A prefix family's runs at one dataset are one fit (the plan's `fits`).
-        self.plan.fits(runs).par_iter().for_each(|fit| {
-            if self.stopped() {
-                return;
-            }
-            for spec in fit {
-                self.observer.run_started(&self.plan.key(spec));
-            }
-            let records = match fit.as_slice() {
-                [spec] => vec![self.execute(spec, &mdp, &evaluator, &expert)],
-                family => self.execute_prefixes(family, &mdp, &evaluator, &expert),
-            };
-            for record in records {
-                let written = self
-                    .writer
-                    .lock()
-                    .unwrap_or_else(|p| p.into_inner())
-                    .append(&record);
-                match written {
-                    Ok(()) => self.observer.run_finished(&record),
-                    Err(e) => return self.fail(e),
+        // A prefix family's runs at one dataset are one fit (the plan's `fits`), and the fits
+        // of one dataset run one after the other with one memo (the IRL baselines share their
+        // features and first factorisation): unless there are too few datasets to keep the
+        // threads busy, then each fit runs on its own (the results are the same either way).
+        let fits = self.plan.fits(runs);
+        let groups = Plan::dataset_groups(fits.clone());
+        let groups = if groups.len() >= 2 * rayon::current_num_threads() {
+            groups
+        } else {
+            fits.into_iter().map(|f| vec![f]).collect()
+        };
+        groups.par_iter().for_each(|group| {
+            let memo = Memo::new();
+            for fit in group {
+                if self.stopped() {
+                    return;
+                }
+                for spec in fit {
+                    self.observer.run_started(&self.plan.key(spec));
+                }
+                let records = match fit.as_slice() {
+                    [spec] => vec![self.execute(spec, &mdp, &evaluator, &expert, &memo)],
+                    family => self.execute_prefixes(family, &mdp, &evaluator, &expert, &memo),
+                };
+                for record in records {
+                    let written = self
+                        .writer
+                        .lock()
+                        .unwrap_or_else(|p| p.into_inner())
+                        .append(&record);
+                    match written {
+                        Ok(()) => self.observer.run_finished(&record),
+                        Err(e) => return self.fail(e),
+                    }
                 }
             }
         });
@@ -622,13 +635,14 @@ impl Shared<'_> {
         mdp: &SparseMdp,
         evaluator: &Evaluator<'_>,
         expert: &DeterministicPolicy,
+        memo: &Memo,
     ) -> RunRecord {
         let start = Instant::now();
         let variant = &self.plan.variants[spec.variant];
         let result = catch_unwind(AssertUnwindSafe(|| -> Result<f64> {
             let demos = dataset(self.config, mdp, expert, spec.mdp, spec.h_e, spec.dataset)?;
             let mut rng = self.fit_stream(spec);
-            let task = Task::new(mdp);
+            let task = Task::new(mdp).with_memo(memo);
             let model = variant.apprentice.fit(&task, &demos, &mut rng)?;
             score(&model, &task, evaluator)
         }));
@@ -646,6 +660,7 @@ impl Shared<'_> {
         mdp: &SparseMdp,
         evaluator: &Evaluator<'_>,
         expert: &DeterministicPolicy,
+        memo: &Memo,
     ) -> Vec<RunRecord> {
         let start = Instant::now();
         let lengths: Vec<usize> = family
@@ -661,7 +676,7 @@ impl Shared<'_> {
             .max_by_key(|&i| lengths[i])
             .expect("a family has runs");
         let spec = &family[longest];
-        let task = Task::new(mdp);
+        let task = Task::new(mdp).with_memo(memo);
         let fitted = catch_unwind(AssertUnwindSafe(|| -> Result<Vec<FittedModel>> {
             let demos = dataset(self.config, mdp, expert, spec.mdp, spec.h_e, spec.dataset)?;
             let mut rng = self.fit_stream(spec);
@@ -673,7 +688,7 @@ impl Shared<'_> {
             _ => {
                 return family
                     .iter()
-                    .map(|s| self.execute(s, mdp, evaluator, expert))
+                    .map(|s| self.execute(s, mdp, evaluator, expert, memo))
                     .collect();
             }
         };

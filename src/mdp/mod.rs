@@ -21,7 +21,7 @@ mod sparse;
 mod task;
 
 pub use sparse::{Duplicates, PROBABILITY_TOLERANCE, SparseMdp, SparseMdpBuilder};
-pub use task::Task;
+pub use task::{Memo, MemoKey, Task};
 
 use rand::{Rng, RngCore};
 

@@ -376,7 +376,7 @@ mod tests {
             ..Lspi::default()
         };
         let capped = krylov
-            .solve_capped(&phi, x.view(), NUM_ACTIONS, 0.99, &samples, 2)
+            .solve_capped(&phi, x.view(), NUM_ACTIONS, 0.99, &samples, 2, None)
             .unwrap();
         let direct = dense
             .solve(&phi, x.view(), NUM_ACTIONS, 0.99, &samples)

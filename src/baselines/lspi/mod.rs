@@ -75,6 +75,7 @@ use super::features::{Features, sparse_dot};
 use crate::base::argmax_lowest;
 use crate::data::{DataError, check_transition};
 use crate::error::Result;
+use crate::mdp::{Memo, MemoKey};
 use crate::params::{self, ParamError, ParamGuard};
 use krylov::Krylov;
 use lstdq::System;
@@ -191,10 +192,51 @@ impl Lspi {
             gamma,
             samples,
             KRYLOV_MAX_ITERATIONS,
+            None,
         )
     }
 
-    /// [`Lspi::solve`] with a cap of `krylov_cap` products per GMRES solve.
+    /// [`Lspi::solve`], sharing its first dense factorisation through `memo` under `key`.
+    ///
+    /// The first iteration's system `A + ridge I` depends on the features, the samples'
+    /// transitions `(s, a, s')`, `gamma` and `ridge`, not on the rewards (the first greedy policy
+    /// is that of `w = 0`): fits on the same transitions with different rewards (SCIRL's and
+    /// RE's LSPI on one dataset) factorise it once. `key` must identify the features and the
+    /// samples' transitions in order (the caller knows where they come from); `gamma` and the
+    /// parameters that shape the system are added to it here. The weights are those of
+    /// [`Lspi::solve`], bit for bit; only the time changes.
+    #[allow(clippy::too_many_arguments)]
+    pub fn solve_shared(
+        &self,
+        features: &dyn Features,
+        state_features: ArrayView2<'_, f64>,
+        num_actions: usize,
+        gamma: f64,
+        samples: &[Sample],
+        memo: &Memo,
+        key: MemoKey,
+    ) -> Result<LspiSolution> {
+        let key = MemoKey {
+            what: format!(
+                "lspi base {} gamma={gamma:?} ridge={:?} solver={:?}",
+                key.what, self.ridge, self.solver
+            ),
+            data: key.data,
+        };
+        self.solve_capped(
+            features,
+            state_features,
+            num_actions,
+            gamma,
+            samples,
+            KRYLOV_MAX_ITERATIONS,
+            Some((memo, key)),
+        )
+    }
+
+    /// [`Lspi::solve`] with a cap of `krylov_cap` products per GMRES solve, sharing the first
+    /// dense factorisation through `share` ([`Lspi::solve_shared`]).
+    #[allow(clippy::too_many_arguments)]
     fn solve_capped(
         &self,
         features: &dyn Features,
@@ -203,6 +245,7 @@ impl Lspi {
         gamma: f64,
         samples: &[Sample],
         krylov_cap: usize,
+        share: Option<(&Memo, MemoKey)>,
     ) -> Result<LspiSolution> {
         self.check()?;
         params::discount("gamma", gamma)?;
@@ -328,13 +371,32 @@ impl Lspi {
             let w_new = if let Some(x) = iterated {
                 x
             } else if dense {
-                let d =
-                    dense_state.get_or_insert_with(|| Dense::new(sys.m, samples.len(), !one_hot));
-                sys.update_dense(&mut d.a, &policy, &new_policy, num_actions, gamma);
-                let before = d.factorisations;
-                let w = d.solve(&sys, &new_policy, num_actions, gamma, self.ridge, iteration)?;
-                factorisations += d.factorisations - before;
-                w
+                // the first dense system is the same for every reward on these transitions:
+                // shared through the memo when there is one (never after a Krylov solve)
+                let share = share
+                    .as_ref()
+                    .filter(|_| dense_state.is_none() && !iterative);
+                let shared = share.and_then(|(memo, key)| memo.get::<Dense>(key));
+                match shared.filter(|base| base.at_base(&new_policy)) {
+                    Some(base) => {
+                        let d = dense_state.insert(base.resumed());
+                        factorisations += d.factorisations;
+                        d.solve_at_base(&sys, self.ridge, iteration)?
+                    }
+                    None => {
+                        let d = dense_state
+                            .get_or_insert_with(|| Dense::new(sys.m, samples.len(), !one_hot));
+                        sys.update_dense(&mut d.a, &policy, &new_policy, num_actions, gamma);
+                        let before = d.factorisations;
+                        let w =
+                            d.solve(&sys, &new_policy, num_actions, gamma, self.ridge, iteration)?;
+                        factorisations += d.factorisations - before;
+                        if let Some((memo, key)) = share {
+                            memo.insert(key.clone(), d.resumed());
+                        }
+                        w
+                    }
+                }
             } else {
                 factorisations += 1;
                 self.solve_sparse(&sys, &new_policy, num_actions, gamma, iteration)?

@@ -33,6 +33,7 @@ use crate::error::Result;
 /// `u_{s'}`, so they are kept) and an `|C'| x |C'|` solve. The base is refactorised when `|C'|`
 /// exceeds [`WOODBURY_MAX_RANK`] of the features, and whenever the Woodbury solution fails the
 /// residual check.
+#[derive(Clone)]
 pub(super) struct Dense {
     pub(super) a: Mat<f64>,
     lu: Mat<f64>,
@@ -222,6 +223,66 @@ impl Dense {
         Some(w)
     }
 
+    /// `true` when this system was factorised, once, at `policy` and not changed since (what a
+    /// shared first iteration must be).
+    pub(super) fn at_base(&self, policy: &[usize]) -> bool {
+        self.has_base && self.factorisations == 1 && self.base_policy == policy
+    }
+
+    /// A copy for another right-hand side: `A` and its factors, without `M_b^{-1} b` and the
+    /// Woodbury columns (`Z` depends on the features only, but is rebuilt as needed).
+    pub(super) fn resumed(&self) -> Self {
+        Dense {
+            y: Vec::new(),
+            z: Default::default(),
+            ..self.clone()
+        }
+    }
+
+    /// The solution at the base for the system's own `b` (`A` and its factors as they are): the
+    /// last step of [`solve`](Self::solve) after a factorisation.
+    pub(super) fn solve_at_base(
+        &mut self,
+        sys: &System,
+        ridge: f64,
+        iteration: usize,
+    ) -> Result<Vec<f64>> {
+        let mut y = sys.b.clone();
+        self.lu_solve(ColMut::from_slice_mut(&mut y).as_mat_mut());
+        self.y = y;
+        self.z.clear();
+        let (row_norm, residual) = self.residual_check(sys, ridge);
+        let w = self.y.clone();
+        check_solution(&w, &sys.b, residual(&self.a, &w), row_norm, iteration)?;
+        Ok(w)
+    }
+
+    /// The largest absolute row sum of `A + ridge I`, and the residual `||(A + ridge I) w -
+    /// b||_inf` of a solution `w`.
+    fn residual_check<'s>(
+        &self,
+        sys: &'s System,
+        ridge: f64,
+    ) -> (f64, impl Fn(&Mat<f64>, &[f64]) -> f64 + 's) {
+        let m = sys.m;
+        let b = &sys.b;
+        let mut row_norm = vec![0.0; m];
+        for j in 0..m {
+            for (r, v) in row_norm.iter_mut().zip(self.a.col_as_slice(j)) {
+                *r += v.abs();
+            }
+            row_norm[j] += ridge;
+        }
+        let row_norm = row_norm.into_iter().fold(0.0f64, f64::max);
+        let residual = move |a: &Mat<f64>, w: &[f64]| -> f64 {
+            let aw = a * ColRef::from_slice(w);
+            (0..m)
+                .map(|i| (aw[i] + ridge * w[i] - b[i]).abs())
+                .fold(0.0f64, f64::max)
+        };
+        (row_norm, residual)
+    }
+
     /// Solve `(A + ridge I) w = b` for the current `A` (policy `policy`).
     pub(super) fn solve(
         &mut self,
@@ -234,20 +295,7 @@ impl Dense {
     ) -> Result<Vec<f64>> {
         let m = sys.m;
         let b = &sys.b;
-        let mut row_norm = vec![0.0; m];
-        for j in 0..m {
-            for (r, v) in row_norm.iter_mut().zip(self.a.col_as_slice(j)) {
-                *r += v.abs();
-            }
-            row_norm[j] += ridge;
-        }
-        let row_norm = row_norm.into_iter().fold(0.0f64, f64::max);
-        let residual = |a: &Mat<f64>, w: &[f64]| -> f64 {
-            let aw = a * ColRef::from_slice(w);
-            (0..m)
-                .map(|i| (aw[i] + ridge * w[i] - b[i]).abs())
-                .fold(0.0f64, f64::max)
-        };
+        let (row_norm, residual) = self.residual_check(sys, ridge);
         if self.has_base {
             // the next states (slots), or samples, whose greedy action differs from the base's
             let units = if self.by_next_state {

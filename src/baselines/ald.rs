@@ -176,6 +176,54 @@ impl Ald {
         }
     }
 
+    /// Offer `points` of `group` in order: the same as [`offer`](Self::offer) on each in turn,
+    /// bit for bit (the same points kept, the same factor), [`BATCH`] points at a time.
+    /// Returns how many were kept.
+    ///
+    /// A point's residual is a forward substitution against the factor of the kept points,
+    /// whose additions form one dependency chain per point; [`BATCH`] points substituted
+    /// together keep [`BATCH`] chains in flight, each summing its own terms in the same order
+    /// as [`offer`](Self::offer). A point kept inside a batch adds one row to the factor, which
+    /// the later points of the batch take in exactly as a lone offer would.
+    pub fn offer_all(&mut self, group: usize, points: &[Vec<f64>]) -> Result<usize> {
+        for x in points {
+            self.check_point(group, x)?;
+        }
+        let mut kept = 0;
+        for batch in points.chunks(BATCH) {
+            let base = self.dictionary.group_len(group);
+            let mut lanes: Vec<Lane> = batch
+                .iter()
+                .map(|x| {
+                    let mut kernels = Vec::new();
+                    self.dictionary.group_kernels(group, x, &mut kernels);
+                    Lane::new(&kernels, base)
+                })
+                .collect();
+            substitute(&self.factors[group], &mut lanes, base);
+            for (x, lane) in batch.iter().zip(&mut lanes) {
+                let n = self.dictionary.group_len(group);
+                if n > base {
+                    // the rows the batch's kept points added, as a lone offer meets them
+                    self.kernels.clear();
+                    self.dictionary.group_kernels(group, x, &mut self.kernels);
+                    lane.extend(&self.factors[group], &self.kernels, base, n);
+                }
+                let delta = lane.residual();
+                if delta > self.nu {
+                    self.dictionary
+                        .push(group, x)
+                        .map_err(BaselineError::Features)?;
+                    let l = &mut self.factors[group];
+                    l.extend_from_slice(&lane.solved);
+                    l.push(delta.sqrt());
+                    kept += 1;
+                }
+            }
+        }
+        Ok(kept)
+    }
+
     /// The number of points kept so far.
     pub fn len(&self) -> usize {
         self.dictionary.len()
@@ -189,6 +237,117 @@ impl Ald {
     /// The kept centres.
     pub fn finish(self) -> Dictionary {
         self.dictionary
+    }
+}
+
+/// Points substituted together by [`Ald::offer_all`].
+pub const BATCH: usize = 8;
+
+/// One point of a batch of [`Ald::offer_all`]: what [`Ald::solve`] keeps for it.
+struct Lane {
+    /// The kernel values against the kept points (0 below the cutoff).
+    dense: Vec<f64>,
+    /// The index of its first non-zero kernel value (`None`: none yet, the residual is 1).
+    first: Option<usize>,
+    /// `c = L^{-1} k_D(x)` so far (0 before `first`).
+    solved: Vec<f64>,
+    /// `||c||^2` so far, summed in row order from `first`.
+    norm2: f64,
+}
+
+impl Lane {
+    /// A lane with the kernel values `kernels` (sparse, increasing) against `n` kept points.
+    fn new(kernels: &[(usize, f64)], n: usize) -> Self {
+        let mut dense = vec![0.0; n];
+        for &(k, v) in kernels {
+            dense[k] = v;
+        }
+        Lane {
+            dense,
+            first: kernels.first().map(|k| k.0),
+            solved: vec![0.0; n],
+            norm2: 0.0,
+        }
+    }
+
+    /// `1 - ||c||^2`, or 1 with no non-zero kernel value (what [`Ald::solve`] returns).
+    fn residual(&self) -> f64 {
+        match self.first {
+            Some(_) => 1.0 - self.norm2,
+            None => 1.0,
+        }
+    }
+
+    /// Take in rows `from..to` of the factor `l` (the points kept since the lane was
+    /// substituted), with the point's kernel values `kernels` against all `to` kept points.
+    fn extend(&mut self, l: &[f64], kernels: &[(usize, f64)], from: usize, to: usize) {
+        self.dense.resize(to, 0.0);
+        for &(k, v) in kernels.iter().filter(|k| k.0 >= from) {
+            self.dense[k] = v;
+        }
+        if self.first.is_none() {
+            // its first non-zero kernel value, if any, is against a point kept since
+            self.first = kernels.first().map(|k| k.0);
+        }
+        self.solved.resize(to, 0.0);
+        let Some(first) = self.first else {
+            return;
+        };
+        // exactly the loop of `Ald::solve` over these rows
+        for i in from.max(first)..to {
+            let row = &l[i * (i + 1) / 2..(i + 1) * (i + 2) / 2];
+            let dot: f64 = row[first..i]
+                .iter()
+                .zip(&self.solved[first..i])
+                .map(|(a, b)| a * b)
+                .sum();
+            let c = (self.dense[i] - dot) / row[i];
+            self.solved[i] = c;
+            self.norm2 += c * c;
+        }
+    }
+}
+
+/// The forward substitution of [`Ald::solve`] for every lane over rows `0..n` of the packed
+/// factor `l`, the lanes' sums interleaved: lane `p`'s dot product at row `i` adds the terms
+/// `c = first_p..i` in increasing `c`, as `Ald::solve` does. The terms below `first_p` that the
+/// shared loop also visits are products with `solved = 0`, exact zeros, which change a sum only
+/// when every term is zero, and then only the sign of that zero, which no result sees
+/// (`k - (+-0) = k`).
+fn substitute(l: &[f64], lanes: &mut [Lane], n: usize) {
+    let Some(lo) = lanes.iter().filter_map(|p| p.first).min() else {
+        return;
+    };
+    let b = lanes.len();
+    // the lanes' `solved`, interleaved: entry `c` of lane `p` at `c * BATCH + p`
+    let mut sol = vec![0.0; n * BATCH];
+    let firsts: Vec<usize> = lanes
+        .iter()
+        .map(|p| p.first.unwrap_or(usize::MAX))
+        .collect();
+    for i in lo..n {
+        let row = &l[i * (i + 1) / 2..(i + 1) * (i + 2) / 2];
+        // `Sum for f64` starts from -0.0
+        let mut acc = [-0.0f64; BATCH];
+        for (c, &r) in row.iter().enumerate().take(i).skip(lo) {
+            let s = &sol[c * BATCH..(c + 1) * BATCH];
+            for p in 0..BATCH {
+                acc[p] += r * s[p];
+            }
+        }
+        for p in 0..b {
+            if i >= firsts[p] {
+                let lane = &mut lanes[p];
+                let c = (lane.dense[i] - acc[p]) / row[i];
+                sol[i * BATCH + p] = c;
+                lane.norm2 += c * c;
+            }
+        }
+    }
+    for (p, lane) in lanes.iter_mut().enumerate() {
+        for c in 0..n {
+            lane.solved[c] = sol[c * BATCH + p];
+        }
     }
 }
 
@@ -225,11 +384,12 @@ pub fn ald_states(
 ) -> Result<GaussianStates> {
     let mut ald = Ald::new(features.ncols(), 1, params)?;
     let mut seen = HashSet::new();
-    for t in demos.dynamics() {
-        if seen.insert(t.state) {
-            ald.offer(0, &row(&features, t.state))?;
-        }
-    }
+    let points: Vec<Vec<f64>> = demos
+        .dynamics()
+        .filter(|t| seen.insert(t.state))
+        .map(|t| row(&features, t.state))
+        .collect();
+    ald.offer_all(0, &points)?;
     Ok(GaussianStates {
         dictionary: ald.finish(),
     })
@@ -280,6 +440,57 @@ mod tests {
         let kx = Mat::from_fn(m, 1, |i, _| k(kept[i], x));
         let sol = kmat.partial_piv_lu().solve(&kx);
         1.0 - (0..m).map(|i| kx[(i, 0)] * sol[(i, 0)]).sum::<f64>()
+    }
+
+    /// `offer_all` against one `offer` at a time, bit for bit: the same points kept, the same
+    /// factor (every bit), on point sets with close neighbours (long substitutions), far points
+    /// (no kernel value above the cutoff: residual 1), repeats, and batches that keep several
+    /// points.
+    #[test]
+    fn offering_in_batches_is_offering_one_at_a_time_bit_for_bit() {
+        let mut rng = seeded(11);
+        for (case, (n, spacing, nu)) in [
+            (200, 0.3, 1e-3),
+            (300, 1.0, 1e-3),
+            (150, 2.5, 1e-6),
+            (120, 0.2, 0.3),
+            (40, 7.0, 1e-3),
+            (3, 0.5, 1e-3),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let params = AldParams { nu, cutoff: 1e-12 };
+            let points: Vec<Vec<f64>> = (0..n)
+                .map(|_| {
+                    (0..2)
+                        .map(|_| spacing * rng.random_range(0..12) as f64)
+                        .collect()
+                })
+                .collect();
+            let mut one = Ald::new(2, 1, &params).unwrap();
+            let mut kept_one = 0;
+            for x in &points {
+                kept_one += usize::from(one.offer(0, x).unwrap().1);
+            }
+            let mut all = Ald::new(2, 1, &params).unwrap();
+            let kept_all = all.offer_all(0, &points).unwrap();
+            assert_eq!(kept_all, kept_one, "case {case}");
+            assert!(
+                kept_one > 1 && kept_one < n || n < 10,
+                "case {case}: {kept_one} of {n}"
+            );
+            let bits = |a: &Ald| a.factors[0].iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&all), bits(&one), "case {case}");
+            assert_eq!(all.finish(), one.finish(), "case {case}");
+        }
+        // a bad point is refused before any is offered
+        let mut ald = Ald::new(2, 1, &AldParams::default()).unwrap();
+        let e = ald
+            .offer_all(0, &[vec![0.0, 0.0], vec![f64::NAN, 0.0]])
+            .unwrap_err();
+        assert!(e.to_string().contains("not finite"), "{e}");
+        assert!(ald.is_empty());
     }
 
     #[test]

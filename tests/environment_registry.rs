@@ -272,10 +272,7 @@ fn the_command_line_runs_a_registered_environment_by_name() {
         out,
     ];
     let code = rcal::cli::run(registry(), args);
-    assert_eq!(
-        format!("{code:?}"),
-        format!("{:?}", std::process::ExitCode::SUCCESS)
-    );
+    assert_eq!(code, std::process::ExitCode::SUCCESS);
     let manifest: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("config.json")).unwrap()).unwrap();
     let config: ExperimentConfig = serde_json::from_value(manifest["config"].clone()).unwrap();
@@ -286,7 +283,7 @@ fn the_command_line_runs_a_registered_environment_by_name() {
         serde_json::from_value(Value::Object(config.environment.clone().unwrap().options)).unwrap();
     assert_eq!((world.width, world.random_goals), (4, true));
     check_by_hand(&config, &dir, &world);
-    // the summary merges like any experiment's
+    // the summary and the table are written, as for any experiment
     assert!(dir.join("summary.json").exists() && dir.join("table.txt").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 
@@ -301,10 +298,7 @@ fn the_command_line_runs_a_registered_environment_by_name() {
         out,
     ];
     let code = rcal::cli::run(registry(), args);
-    assert_eq!(
-        format!("{code:?}"),
-        format!("{:?}", std::process::ExitCode::FAILURE)
-    );
+    assert_eq!(code, std::process::ExitCode::FAILURE);
     assert!(!dir.exists());
 }
 

@@ -111,19 +111,15 @@ impl Ald {
         for &(k, v) in &self.kernels {
             self.dense[k] = v;
         }
-        let l = &self.factors[group];
         let mut norm2 = 0.0;
-        for i in first..n {
-            let row = &l[i * (i + 1) / 2..(i + 1) * (i + 2) / 2];
-            let dot: f64 = row[first..i]
-                .iter()
-                .zip(&self.solved[first..i])
-                .map(|(a, b)| a * b)
-                .sum();
-            let c = (self.dense[i] - dot) / row[i];
-            self.solved[i] = c;
-            norm2 += c * c;
-        }
+        forward_rows(
+            &self.factors[group],
+            &self.dense,
+            &mut self.solved,
+            first,
+            first..n,
+            &mut norm2,
+        );
         1.0 - norm2
     }
 
@@ -294,17 +290,39 @@ impl Lane {
             return;
         };
         // exactly the loop of `Ald::solve` over these rows
-        for i in from.max(first)..to {
-            let row = &l[i * (i + 1) / 2..(i + 1) * (i + 2) / 2];
-            let dot: f64 = row[first..i]
-                .iter()
-                .zip(&self.solved[first..i])
-                .map(|(a, b)| a * b)
-                .sum();
-            let c = (self.dense[i] - dot) / row[i];
-            self.solved[i] = c;
-            self.norm2 += c * c;
-        }
+        forward_rows(
+            l,
+            &self.dense,
+            &mut self.solved,
+            first,
+            from.max(first)..to,
+            &mut self.norm2,
+        );
+    }
+}
+
+/// Rows `rows` of the forward substitution `L c = k` (packed factor `l`, `k` = `dense`) of a
+/// point whose first non-zero kernel value is at `first`: `c_i = (k_i - sum_{j = first}^{i-1}
+/// L_ij c_j) / L_ii`, each sum in increasing `j`, written to `solved` and `c_i^2` added to
+/// `norm2` in row order.
+fn forward_rows(
+    l: &[f64],
+    dense: &[f64],
+    solved: &mut [f64],
+    first: usize,
+    rows: std::ops::Range<usize>,
+    norm2: &mut f64,
+) {
+    for i in rows {
+        let row = &l[i * (i + 1) / 2..(i + 1) * (i + 2) / 2];
+        let dot: f64 = row[first..i]
+            .iter()
+            .zip(&solved[first..i])
+            .map(|(a, b)| a * b)
+            .sum();
+        let c = (dense[i] - dot) / row[i];
+        solved[i] = c;
+        *norm2 += c * c;
     }
 }
 

@@ -278,15 +278,8 @@ fn lspi_scorer_keyed(
     let Some(memo) = task.memo() else {
         return lspi_scorer(task, features, samples, lspi);
     };
-    let solution = lspi.solve_shared(
-        &*features,
-        task.features().view(),
-        task.num_actions(),
-        task.gamma(),
-        samples,
-        memo,
-        key,
-    )?;
+    let (x, na, gamma) = (task.features().view(), task.num_actions(), task.gamma());
+    let solution = lspi.solve_shared(&*features, x, na, gamma, samples, memo, key)?;
     Ok(LinearScorer {
         features,
         weights: solution.weights,

@@ -265,9 +265,7 @@ pub(super) fn resolve_threads(threads: Option<usize>) -> rcal::Result<Option<usi
 fn environment_config(args: &ProtocolArgs, registry: &Registry) -> rcal::Result<ExperimentConfig> {
     if !registry.has_environment(&args.experiment) {
         let registered = registry.environments();
-        let known: Vec<&str> = (ExperimentKind::ALL.iter().map(|k| k.name()))
-            .chain(["mdp"])
-            .collect();
+        let known = ExperimentKind::BUILT_IN.map(|k| k.name());
         return Err(invalid(format!(
             "unknown experiment `{}` (known: {}; registered environments: {})",
             args.experiment,

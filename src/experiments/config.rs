@@ -68,6 +68,16 @@ impl ExperimentKind {
         ExperimentKind::GarnetRandom,
     ];
 
+    /// Every experiment known by name: the paper's four and `mdp` (a registered environment is
+    /// known by its own name).
+    pub const BUILT_IN: [ExperimentKind; 5] = [
+        ExperimentKind::Highway,
+        ExperimentKind::HighwayRandom,
+        ExperimentKind::Garnet,
+        ExperimentKind::GarnetRandom,
+        ExperimentKind::Mdp,
+    ];
+
     /// The name, as the command line and the output files spell it.
     pub fn name(self) -> &'static str {
         match self {
@@ -125,12 +135,12 @@ impl fmt::Display for ExperimentKind {
 impl FromStr for ExperimentKind {
     type Err = ExperimentError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let every = || ExperimentKind::ALL.into_iter().chain([ExperimentKind::Mdp]);
-        every()
+        ExperimentKind::BUILT_IN
+            .into_iter()
             .find(|k| k.name() == s)
             .ok_or_else(|| ExperimentError::UnknownExperiment {
                 name: s.to_string(),
-                known: every().map(|k| k.name()).collect(),
+                known: ExperimentKind::BUILT_IN.map(|k| k.name()).to_vec(),
             })
     }
 }

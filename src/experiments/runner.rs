@@ -575,12 +575,11 @@ impl Shared<'_> {
         // of one dataset run one after the other with one memo (the IRL baselines share their
         // features and first factorisation): unless there are too few datasets to keep the
         // threads busy, then each fit runs on its own (the results are the same either way).
-        let fits = self.plan.fits(runs);
-        let groups = Plan::dataset_groups(fits.clone());
-        let groups = if groups.len() >= 2 * rayon::current_num_threads() {
+        let groups = Plan::dataset_groups(self.plan.fits(runs));
+        let groups: Vec<Vec<Vec<RunSpec>>> = if groups.len() >= 2 * rayon::current_num_threads() {
             groups
         } else {
-            fits.into_iter().map(|f| vec![f]).collect()
+            groups.into_iter().flatten().map(|f| vec![f]).collect()
         };
         groups.par_iter().for_each(|group| {
             let memo = Memo::new();

@@ -89,6 +89,9 @@ pub struct MemoKey {
     pub data: Vec<u64>,
 }
 
+/// A memo's value, of any type.
+type Value = Arc<dyn Any + Send + Sync>;
+
 /// Work shared by the fits of one dataset: values computed once, by the first fit that needs
 /// them, and read by the next ones (the experiment runner gives the fits of each dataset one
 /// memo, dropped after its last fit).
@@ -99,7 +102,8 @@ pub struct MemoKey {
 /// race both compute it, and the first stored is kept).
 #[derive(Default)]
 pub struct Memo {
-    entries: Mutex<HashMap<(TypeId, MemoKey), Arc<dyn Any + Send + Sync>>>,
+    /// By type, then key (a lookup borrows the key).
+    entries: Mutex<HashMap<TypeId, HashMap<MemoKey, Value>>>,
     hits: std::sync::atomic::AtomicUsize,
 }
 
@@ -120,7 +124,9 @@ impl Memo {
 
     /// The number of values held.
     pub fn len(&self) -> usize {
-        self.entries.lock().map_or(0, |e| e.len())
+        self.entries
+            .lock()
+            .map_or(0, |e| e.values().map(HashMap::len).sum())
     }
 
     /// How many lookups found their value (what the memo saved).
@@ -136,7 +142,7 @@ impl Memo {
     /// The value of type `T` under `key`, if held.
     pub fn get<T: Any + Send + Sync>(&self, key: &MemoKey) -> Option<Arc<T>> {
         let entries = self.entries.lock().unwrap_or_else(|p| p.into_inner());
-        let v = entries.get(&(TypeId::of::<T>(), key.clone()))?.clone();
+        let v = entries.get(&TypeId::of::<T>())?.get(key)?.clone();
         let v = v.downcast::<T>().ok()?;
         self.hits.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         Some(v)
@@ -158,8 +164,10 @@ impl Memo {
         let made = Arc::new(make()?);
         let mut entries = self.entries.lock().unwrap_or_else(|p| p.into_inner());
         let held = entries
-            .entry((TypeId::of::<T>(), key))
-            .or_insert_with(|| made.clone() as Arc<dyn Any + Send + Sync>)
+            .entry(TypeId::of::<T>())
+            .or_default()
+            .entry(key)
+            .or_insert_with(|| made.clone() as Value)
             .clone();
         Ok(held.downcast::<T>().unwrap_or(made))
     }
@@ -167,7 +175,10 @@ impl Memo {
     /// Store `value` under `key` (replacing a value of the same type and key).
     pub fn insert<T: Any + Send + Sync>(&self, key: MemoKey, value: T) {
         let mut entries = self.entries.lock().unwrap_or_else(|p| p.into_inner());
-        entries.insert((TypeId::of::<T>(), key), Arc::new(value));
+        entries
+            .entry(TypeId::of::<T>())
+            .or_default()
+            .insert(key, Arc::new(value));
     }
 }
 

@@ -22,6 +22,7 @@
 
 use std::fmt::Debug;
 
+use ndarray::ArrayView2;
 use serde::{Deserialize, Serialize};
 
 /// Gaussian feature values below this are dropped (relative to the kernel's maximum, 1).
@@ -38,6 +39,33 @@ pub trait Features: Send + Sync + Debug {
     /// Append the non-zero entries of `phi(state, action)` to `out`, each index `< dim()` at most
     /// once. `features` are the state's features.
     fn phi(&self, state: usize, features: &[f64], action: usize, out: &mut Vec<(usize, f64)>);
+
+    /// `out[a] = weights . phi(state, a)` for every action `a < out.len()`, each summed as
+    /// [`sparse_dot`] of [`phi`](Self::phi) sums it (the default does exactly that; a map may
+    /// compute the same sums without building the entries). `weights` has [`dim`](Self::dim)
+    /// entries.
+    fn dots(&self, state: usize, features: &[f64], weights: &[f64], out: &mut [f64]) {
+        let mut buf = Vec::new();
+        for (a, o) in out.iter_mut().enumerate() {
+            buf.clear();
+            self.phi(state, features, a, &mut buf);
+            *o = sparse_dot(&buf, weights);
+        }
+    }
+
+    /// [`dots`](Self::dots) at every state `s` (row `s` of `state_features`):
+    /// `out[s * num_actions + a]`, with `out.len() == state_features.nrows() * num_actions`.
+    /// The default calls `dots` state by state; a map may score several states at once, each
+    /// sum in the same order.
+    fn dots_all(&self, state_features: ArrayView2<'_, f64>, weights: &[f64], out: &mut [f64]) {
+        let na = out.len() / state_features.nrows().max(1);
+        let mut row = Vec::new();
+        for (s, chunk) in out.chunks_mut(na.max(1)).enumerate() {
+            row.clear();
+            row.extend(state_features.row(s).iter().copied());
+            self.dots(s, &row, weights, chunk);
+        }
+    }
 
     /// `Ok(())` when the map can be applied to a task of these sizes, else what disagrees.
     fn check(
@@ -61,11 +89,17 @@ pub trait StateFeatures: Send + Sync + Debug {
     fn check(&self, num_states: usize, feature_dim: usize) -> Result<(), String>;
 }
 
-/// `sum_i w[i] x_i` over sparse entries.
+/// `sum_i w[i] x_i` over sparse entries, in their order, from [`SPARSE_DOT_ZERO`].
 #[inline]
 pub fn sparse_dot(entries: &[(usize, f64)], w: &[f64]) -> f64 {
-    entries.iter().map(|&(i, v)| v * w[i]).sum()
+    entries
+        .iter()
+        .fold(SPARSE_DOT_ZERO, |sum, &(i, v)| sum + v * w[i])
 }
+
+/// The start of the sums of [`sparse_dot`]: `-0.0`, the neutral element of addition (as in the
+/// standard library's `Sum` for `f64`), so an empty or all-zero sum keeps the sign of its terms.
+const SPARSE_DOT_ZERO: f64 = -0.0;
 
 fn check_states(what: &str, expected: usize, num_states: usize) -> Result<(), String> {
     if expected == num_states {
@@ -327,27 +361,70 @@ impl Dictionary {
     /// Append `(position in the group, kernel value)` for the centres of `group` within the
     /// cutoff of `x`, in order.
     pub fn group_kernels(&self, group: usize, x: &[f64], out: &mut Vec<(usize, f64)>) {
+        self.for_each_kernel(group, x, |k, v| out.push((k, v)));
+    }
+
+    /// `sum_k w[k] k(x, c_k)` over the centres `c_k` of `group` within the cutoff of `x` (`w`
+    /// indexed by position in the group), summed in order: bit for bit
+    /// [`sparse_dot`] of [`group_kernels`](Self::group_kernels), without building the entries.
+    pub fn group_dot(&self, group: usize, x: &[f64], w: &[f64]) -> f64 {
+        let mut sum = SPARSE_DOT_ZERO;
+        self.for_each_kernel(group, x, |k, v| sum += v * w[k]);
+        sum
+    }
+
+    /// [`group_dot`](Self::group_dot) at `L` points at once, bit for bit: each point's sum
+    /// keeps its own order, and the `L` chains of additions interleave.
+    pub fn group_dots<const L: usize>(
+        &self,
+        group: usize,
+        xs: &[&[f64]; L],
+        w: &[f64],
+    ) -> [f64; L] {
+        let d = self.state_dim;
+        let r2 = self.radius2;
+        let table = &*NEG_EXP;
+        let coords = &self.coords[group];
+        let one_by_one = || std::array::from_fn(|l| self.group_dot(group, xs[l], w));
+        if xs.iter().any(|x| x.len() != d) {
+            return one_by_one();
+        }
+        match d {
+            1 => dots_of_fixed_dim::<1, L>(coords, xs, r2, table, w),
+            2 => dots_of_fixed_dim::<2, L>(coords, xs, r2, table, w),
+            3 => dots_of_fixed_dim::<3, L>(coords, xs, r2, table, w),
+            4 => dots_of_fixed_dim::<4, L>(coords, xs, r2, table, w),
+            5 => dots_of_fixed_dim::<5, L>(coords, xs, r2, table, w),
+            6 => dots_of_fixed_dim::<6, L>(coords, xs, r2, table, w),
+            _ => one_by_one(),
+        }
+    }
+
+    /// Call `f(position in the group, kernel value)` for the centres of `group` within the
+    /// cutoff of `x`, in order.
+    #[inline]
+    fn for_each_kernel(&self, group: usize, x: &[f64], mut f: impl FnMut(usize, f64)) {
         let d = self.state_dim;
         let r2 = self.radius2;
         if d == 0 {
-            out.extend((0..self.counts[group]).map(|k| (k, 1.0)));
+            (0..self.counts[group]).for_each(|k| f(k, 1.0));
             return;
         }
         let table = &*NEG_EXP;
         let coords = &self.coords[group];
         // the Garnets have 2 to 5 state features: a loop of known length, without branches
         match (d, x.len() == d) {
-            (1, true) => kernels_of_fixed_dim::<1>(coords, x, r2, table, out),
-            (2, true) => kernels_of_fixed_dim::<2>(coords, x, r2, table, out),
-            (3, true) => kernels_of_fixed_dim::<3>(coords, x, r2, table, out),
-            (4, true) => kernels_of_fixed_dim::<4>(coords, x, r2, table, out),
-            (5, true) => kernels_of_fixed_dim::<5>(coords, x, r2, table, out),
-            (6, true) => kernels_of_fixed_dim::<6>(coords, x, r2, table, out),
+            (1, true) => kernels_of_fixed_dim::<1>(coords, x, r2, table, f),
+            (2, true) => kernels_of_fixed_dim::<2>(coords, x, r2, table, f),
+            (3, true) => kernels_of_fixed_dim::<3>(coords, x, r2, table, f),
+            (4, true) => kernels_of_fixed_dim::<4>(coords, x, r2, table, f),
+            (5, true) => kernels_of_fixed_dim::<5>(coords, x, r2, table, f),
+            (6, true) => kernels_of_fixed_dim::<6>(coords, x, r2, table, f),
             _ => {
                 for (k, c) in coords.chunks_exact(d).enumerate() {
                     let d2 = squared_distance_within(x, c, r2);
                     if d2 <= r2 {
-                        out.push((k, neg_exp(d2, table)));
+                        f(k, neg_exp(d2, table));
                     }
                 }
             }
@@ -389,11 +466,16 @@ static NEG_EXP: std::sync::LazyLock<[f64; NEG_EXP_LEN]> =
 /// same argument, so the value is the same bit for bit.
 #[inline]
 fn neg_exp(d2: f64, table: &[f64; NEG_EXP_LEN]) -> f64 {
-    if d2 < NEG_EXP_LEN as f64 && d2 == d2.trunc() {
-        table[d2 as usize]
-    } else {
-        (-d2).exp()
+    // `d2 >= 0`; below the table's length `d2 as u32` truncates it, so `d2` is whole exactly
+    // when that integer converts back to `d2` (two casts, not a call to `trunc`; `u32`, whose
+    // conversion to `f64` is one instruction)
+    if d2 < NEG_EXP_LEN as f64 {
+        let k = d2 as u32;
+        if f64::from(k) == d2 {
+            return table[k as usize];
+        }
     }
+    (-d2).exp()
 }
 
 /// [`Dictionary::group_kernels`] for centres of `D` coordinates (`x.len() == D`). The squared
@@ -406,7 +488,7 @@ fn kernels_of_fixed_dim<const D: usize>(
     x: &[f64],
     r2: f64,
     table: &[f64; NEG_EXP_LEN],
-    out: &mut Vec<(usize, f64)>,
+    mut f: impl FnMut(usize, f64),
 ) {
     let Ok(x) = <&[f64; D]>::try_from(x) else {
         return;
@@ -418,9 +500,41 @@ fn kernels_of_fixed_dim<const D: usize>(
             d2 += t * t;
         }
         if d2 <= r2 {
-            out.push((k, neg_exp(d2, table)));
+            f(k, neg_exp(d2, table));
         }
     }
+}
+
+/// The number of states [`GaussianPairs::dots_all`] scores at once.
+const DOT_LANES: usize = 4;
+
+/// [`Dictionary::group_dots`] for centres of `D` coordinates (every `xs[l].len() == D`): the
+/// squared distances and the terms of [`kernels_of_fixed_dim`], each lane summed in the order of
+/// [`Dictionary::group_dot`].
+#[inline]
+fn dots_of_fixed_dim<const D: usize, const L: usize>(
+    coords: &[f64],
+    xs: &[&[f64]; L],
+    r2: f64,
+    table: &[f64; NEG_EXP_LEN],
+    w: &[f64],
+) -> [f64; L] {
+    let xs: [[f64; D]; L] = std::array::from_fn(|l| std::array::from_fn(|i| xs[l][i]));
+    let w = &w[..coords.len() / D];
+    let mut sums = [SPARSE_DOT_ZERO; L];
+    for (c, &wk) in coords.chunks_exact(D).zip(w) {
+        for (x, sum) in xs.iter().zip(&mut sums) {
+            let mut d2 = 0.0;
+            for i in 0..D {
+                let t = x[i] - c[i];
+                d2 += t * t;
+            }
+            if d2 <= r2 {
+                *sum += neg_exp(d2, table) * wk;
+            }
+        }
+    }
+    sums
 }
 
 /// `||x - c||^2`, or any value above `bound` as soon as the partial sum exceeds it.
@@ -452,6 +566,35 @@ impl Features for GaussianPairs {
     }
     fn phi(&self, _: usize, features: &[f64], action: usize, out: &mut Vec<(usize, f64)>) {
         self.dictionary.features_of(action, features, out);
+    }
+    fn dots(&self, _: usize, features: &[f64], weights: &[f64], out: &mut [f64]) {
+        for (a, o) in out.iter_mut().enumerate() {
+            let offset = self.dictionary.group_offset(a);
+            *o = self.dictionary.group_dot(a, features, &weights[offset..]);
+        }
+    }
+    fn dots_all(&self, state_features: ArrayView2<'_, f64>, weights: &[f64], out: &mut [f64]) {
+        let n = state_features.nrows();
+        let na = out.len() / n.max(1);
+        let d = state_features.ncols();
+        // the rows, contiguous
+        let x: Vec<f64> = state_features.iter().copied().collect();
+        let row = |s: usize| &x[s * d..(s + 1) * d];
+        let offsets: Vec<usize> = (0..na).map(|a| self.dictionary.group_offset(a)).collect();
+        let mut s = 0;
+        while s + DOT_LANES <= n {
+            let xs: [&[f64]; DOT_LANES] = std::array::from_fn(|l| row(s + l));
+            for (a, &offset) in offsets.iter().enumerate() {
+                let sums = self.dictionary.group_dots(a, &xs, &weights[offset..]);
+                for (l, v) in sums.into_iter().enumerate() {
+                    out[(s + l) * na + a] = v;
+                }
+            }
+            s += DOT_LANES;
+        }
+        for s in s..n {
+            self.dots(s, row(s), weights, &mut out[s * na..(s + 1) * na]);
+        }
     }
     fn check(&self, _: usize, num_actions: usize, feature_dim: usize) -> Result<(), String> {
         check_actions("Gaussian", self.dictionary.num_groups(), num_actions)?;
@@ -559,6 +702,60 @@ mod tests {
                 "d = {d}"
             );
             assert_eq!(got, expected, "d = {d}");
+        }
+    }
+
+    #[test]
+    fn gaussian_dots_are_the_sparse_dots_of_phi_bit_for_bit() {
+        // two groups of grid centres, weights of both signs and zeros: `dots` (no entries
+        // built) against the default method (phi, then sparse_dot), compared bit for bit
+        for d in [2, 3, 7] {
+            let mut dict = Dictionary::new(d, 2, 1e-12).unwrap();
+            for j in 0..60 {
+                let c: Vec<f64> = (0..d).map(|i| ((j * 5 + i * 3) % 9) as f64).collect();
+                dict.push(j % 2, &c).unwrap();
+            }
+            let features = GaussianPairs { dictionary: dict };
+            let weights: Vec<f64> = (0..60)
+                .map(|j| match j % 5 {
+                    0 => 0.0,
+                    1 => -0.0,
+                    k => (k as f64 - 2.7) * 1.3f64.powi(j as i32 % 7),
+                })
+                .collect();
+            // every state of a small grid (7 rows: one batch of 4 and 3 alone), all at once
+            let states = ndarray::Array2::from_shape_fn((7, d), |(s, i)| ((s * 3 + i) % 5) as f64);
+            let mut all = vec![0.0; 7 * 2];
+            features.dots_all(states.view(), &weights, &mut all);
+            for s in 0..7 {
+                let mut one = [0.0; 2];
+                features.dots(s, states.row(s).as_slice().unwrap(), &weights, &mut one);
+                for a in 0..2 {
+                    assert_eq!(
+                        all[s * 2 + a].to_bits(),
+                        one[a].to_bits(),
+                        "d = {d}, s = {s}"
+                    );
+                }
+            }
+            for x in [
+                vec![0.0; d],
+                vec![3.0; d],
+                (0..d).map(|i| i as f64 * 0.5).collect(),
+            ] {
+                let mut fast = [0.0; 2];
+                features.dots(0, &x, &weights, &mut fast);
+                for (a, got) in fast.iter().enumerate() {
+                    let mut phi = Vec::new();
+                    features.phi(0, &x, a, &mut phi);
+                    let expected = sparse_dot(&phi, &weights);
+                    assert_eq!(
+                        got.to_bits(),
+                        expected.to_bits(),
+                        "d = {d}, x = {x:?}, a = {a}"
+                    );
+                }
+            }
         }
     }
 

@@ -257,12 +257,11 @@ pub struct LinearScorer {
 #[typetag::serde(name = "linear")]
 impl Scorer for LinearScorer {
     fn scores(&self, state: usize, features: &[f64], out: &mut [f64]) {
-        let mut buf = Vec::new();
-        for (a, o) in out.iter_mut().enumerate() {
-            buf.clear();
-            self.features.phi(state, features, a, &mut buf);
-            *o = features::sparse_dot(&buf, &self.weights);
-        }
+        self.features.dots(state, features, &self.weights, out);
+    }
+
+    fn scores_all(&self, features: ndarray::ArrayView2<'_, f64>, out: &mut [f64]) {
+        self.features.dots_all(features, &self.weights, out);
     }
 
     fn check(

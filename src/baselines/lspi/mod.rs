@@ -431,11 +431,15 @@ impl Lspi {
 
 /// `Ok` when `w` is finite and its residual `residual` is within [`RESIDUAL_TOLERANCE`] of the
 /// scale `row_norm ||w||_inf + ||b||_inf`; else the failed solve of `iteration`.
+///
+/// `row_norm` (the largest absolute row sum of the matrix, a pass over all of it when it is
+/// dense) is only computed when the residual is above `RESIDUAL_TOLERANCE ||b||_inf`, a lower
+/// bound of the threshold: the verdict is the one the full scale gives, in every case.
 fn check_solution(
     w: &[f64],
     b: &[f64],
     residual: f64,
-    row_norm: f64,
+    row_norm: impl FnOnce() -> f64,
     iteration: usize,
 ) -> Result<()> {
     let fail =
@@ -445,9 +449,12 @@ fn check_solution(
             "the LSTDQ matrix is singular (the solution has a weight {v})"
         )));
     }
-    let wmax = w.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let bmax = b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let scale = row_norm * wmax + bmax;
+    if residual <= RESIDUAL_TOLERANCE * bmax {
+        return Ok(());
+    }
+    let wmax = w.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let scale = row_norm() * wmax + bmax;
     if residual.is_nan() || residual > RESIDUAL_TOLERANCE * scale {
         return Err(fail(format!(
             "the LU solve is inaccurate: residual {residual:e} against a scale of {scale:e}"

@@ -55,7 +55,7 @@ impl Lspi {
             .map(|(a, b)| (a - b).abs())
             .fold(0.0f64, f64::max);
         let row_norm = row_norm.into_iter().fold(0.0f64, f64::max);
-        check_solution(&w, &sys.b, residual, row_norm, iteration)?;
+        check_solution(&w, &sys.b, residual, || row_norm, iteration)?;
         Ok(w)
     }
 }

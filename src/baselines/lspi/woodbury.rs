@@ -251,21 +251,14 @@ impl Dense {
         self.lu_solve(ColMut::from_slice_mut(&mut y).as_mat_mut());
         self.y = y;
         self.z.clear();
-        let (row_norm, residual) = self.residual_check(sys, ridge);
         let w = self.y.clone();
-        check_solution(&w, &sys.b, residual(&self.a, &w), row_norm, iteration)?;
+        self.check(&w, &sys.b, ridge, iteration)?;
         Ok(w)
     }
 
-    /// The largest absolute row sum of `A + ridge I`, and the residual `||(A + ridge I) w -
-    /// b||_inf` of a solution `w`.
-    fn residual_check<'s>(
-        &self,
-        sys: &'s System,
-        ridge: f64,
-    ) -> (f64, impl Fn(&Mat<f64>, &[f64]) -> f64 + 's) {
-        let m = sys.m;
-        let b = &sys.b;
+    /// The largest absolute row sum of `A + ridge I`.
+    fn row_norm(&self, ridge: f64) -> f64 {
+        let m = self.a.nrows();
         let mut row_norm = vec![0.0; m];
         for j in 0..m {
             for (r, v) in row_norm.iter_mut().zip(self.a.col_as_slice(j)) {
@@ -273,14 +266,21 @@ impl Dense {
             }
             row_norm[j] += ridge;
         }
-        let row_norm = row_norm.into_iter().fold(0.0f64, f64::max);
-        let residual = move |a: &Mat<f64>, w: &[f64]| -> f64 {
-            let aw = a * ColRef::from_slice(w);
-            (0..m)
-                .map(|i| (aw[i] + ridge * w[i] - b[i]).abs())
-                .fold(0.0f64, f64::max)
-        };
-        (row_norm, residual)
+        row_norm.into_iter().fold(0.0f64, f64::max)
+    }
+
+    /// The residual `||(A + ridge I) w - b||_inf` of a solution `w`.
+    fn residual(&self, b: &[f64], ridge: f64, w: &[f64]) -> f64 {
+        let aw = &self.a * ColRef::from_slice(w);
+        (0..b.len())
+            .map(|i| (aw[i] + ridge * w[i] - b[i]).abs())
+            .fold(0.0f64, f64::max)
+    }
+
+    /// `Ok` when `w` solves `(A + ridge I) w = b` ([`check_solution`]).
+    fn check(&self, w: &[f64], b: &[f64], ridge: f64, iteration: usize) -> Result<()> {
+        let residual = self.residual(b, ridge, w);
+        check_solution(w, b, residual, || self.row_norm(ridge), iteration)
     }
 
     /// Solve `(A + ridge I) w = b` for the current `A` (policy `policy`).
@@ -295,7 +295,6 @@ impl Dense {
     ) -> Result<Vec<f64>> {
         let m = sys.m;
         let b = &sys.b;
-        let (row_norm, residual) = self.residual_check(sys, ridge);
         if self.has_base {
             // the next states (slots), or samples, whose greedy action differs from the base's
             let units = if self.by_next_state {
@@ -311,14 +310,14 @@ impl Dense {
                 .collect();
             if (changed.len() as f64) <= WOODBURY_MAX_RANK * m as f64
                 && let Some(w) = self.woodbury(sys, &changed, policy, num_actions, gamma)
-                && check_solution(&w, b, residual(&self.a, &w), row_norm, iteration).is_ok()
+                && self.check(&w, b, ridge, iteration).is_ok()
             {
                 return Ok(w);
             }
         }
         self.factorise(ridge, policy, b);
         let w = self.y.clone();
-        check_solution(&w, b, residual(&self.a, &w), row_norm, iteration)?;
+        self.check(&w, b, ridge, iteration)?;
         Ok(w)
     }
 }

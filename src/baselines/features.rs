@@ -716,7 +716,7 @@ mod tests {
                 dict.push(j % 2, &c).unwrap();
             }
             let features = GaussianPairs { dictionary: dict };
-            let weights: Vec<f64> = (0..60)
+            let weights: Vec<f64> = (0..60usize)
                 .map(|j| match j % 5 {
                     0 => 0.0,
                     1 => -0.0,

@@ -241,10 +241,21 @@ fn add_outer_batch(a: &mut Mat<f64>, batch: &[Outer<'_>], scale: f64, scratch: &
         scale,
         Par::Seq,
     );
+    // the rows are often one contiguous range (the features of one action): then each column
+    // is added as a slice, the same additions without the indexed stores
+    let first = rows.first().copied().unwrap_or(0);
+    let contiguous = rows.last().is_some_and(|&last| last - first + 1 == rows.len());
     for (k, &q) in cols.iter().enumerate() {
         let dst = a.col_as_slice_mut(q);
-        for (&p, v) in rows.iter().zip(c.col_as_slice(k)) {
-            dst[p] += v;
+        let src = c.col_as_slice(k);
+        if contiguous {
+            for (d, v) in dst[first..first + rows.len()].iter_mut().zip(src) {
+                *d += v;
+            }
+        } else {
+            for (&p, v) in rows.iter().zip(src) {
+                dst[p] += v;
+            }
         }
     }
 }

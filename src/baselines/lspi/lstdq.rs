@@ -244,7 +244,9 @@ fn add_outer_batch(a: &mut Mat<f64>, batch: &[Outer<'_>], scale: f64, scratch: &
     // the rows are often one contiguous range (the features of one action): then each column
     // is added as a slice, the same additions without the indexed stores
     let first = rows.first().copied().unwrap_or(0);
-    let contiguous = rows.last().is_some_and(|&last| last - first + 1 == rows.len());
+    let contiguous = rows
+        .last()
+        .is_some_and(|&last| last - first + 1 == rows.len());
     for (k, &q) in cols.iter().enumerate() {
         let dst = a.col_as_slice_mut(q);
         let src = c.col_as_slice(k);

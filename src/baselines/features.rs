@@ -59,11 +59,11 @@ pub trait Features: Send + Sync + Debug {
     /// sum in the same order.
     fn dots_all(&self, state_features: ArrayView2<'_, f64>, weights: &[f64], out: &mut [f64]) {
         let na = out.len() / state_features.nrows().max(1);
-        let mut row = Vec::new();
+        let d = state_features.ncols();
+        let x = state_features.as_standard_layout();
+        let x = x.as_slice().expect("a standard-layout array is one slice");
         for (s, chunk) in out.chunks_mut(na.max(1)).enumerate() {
-            row.clear();
-            row.extend(state_features.row(s).iter().copied());
-            self.dots(s, &row, weights, chunk);
+            self.dots(s, &x[s * d..(s + 1) * d], weights, chunk);
         }
     }
 
@@ -361,15 +361,14 @@ impl Dictionary {
     /// Append `(position in the group, kernel value)` for the centres of `group` within the
     /// cutoff of `x`, in order.
     pub fn group_kernels(&self, group: usize, x: &[f64], out: &mut Vec<(usize, f64)>) {
-        self.for_each_kernel(group, x, |k, v| out.push((k, v)));
+        self.for_each_kernel(group, &[x], |_, k, v| out.push((k, v)));
     }
 
     /// `sum_k w[k] k(x, c_k)` over the centres `c_k` of `group` within the cutoff of `x` (`w`
     /// indexed by position in the group), summed in order: bit for bit
     /// [`sparse_dot`] of [`group_kernels`](Self::group_kernels), without building the entries.
     pub fn group_dot(&self, group: usize, x: &[f64], w: &[f64]) -> f64 {
-        let mut sum = SPARSE_DOT_ZERO;
-        self.for_each_kernel(group, x, |k, v| sum += v * w[k]);
+        let [sum] = self.group_dots(group, &[x], w);
         sum
     }
 
@@ -381,50 +380,47 @@ impl Dictionary {
         xs: &[&[f64]; L],
         w: &[f64],
     ) -> [f64; L] {
-        let d = self.state_dim;
-        let r2 = self.radius2;
-        let table = &*NEG_EXP;
-        let coords = &self.coords[group];
-        let one_by_one = || std::array::from_fn(|l| self.group_dot(group, xs[l], w));
-        if xs.iter().any(|x| x.len() != d) {
-            return one_by_one();
-        }
-        match d {
-            1 => dots_of_fixed_dim::<1, L>(coords, xs, r2, table, w),
-            2 => dots_of_fixed_dim::<2, L>(coords, xs, r2, table, w),
-            3 => dots_of_fixed_dim::<3, L>(coords, xs, r2, table, w),
-            4 => dots_of_fixed_dim::<4, L>(coords, xs, r2, table, w),
-            5 => dots_of_fixed_dim::<5, L>(coords, xs, r2, table, w),
-            6 => dots_of_fixed_dim::<6, L>(coords, xs, r2, table, w),
-            _ => one_by_one(),
-        }
+        let mut sums = [SPARSE_DOT_ZERO; L];
+        self.for_each_kernel(group, xs, |l, k, v| sums[l] += v * w[k]);
+        sums
     }
 
-    /// Call `f(position in the group, kernel value)` for the centres of `group` within the
-    /// cutoff of `x`, in order.
+    /// Call `f(l, position in the group, kernel value)` for the centres of `group` within the
+    /// cutoff of each point `xs[l]`: centre by centre in order, and the points in order at each
+    /// centre (so each point sees its centres in order).
     #[inline]
-    fn for_each_kernel(&self, group: usize, x: &[f64], mut f: impl FnMut(usize, f64)) {
+    fn for_each_kernel<const L: usize>(
+        &self,
+        group: usize,
+        xs: &[&[f64]; L],
+        mut f: impl FnMut(usize, usize, f64),
+    ) {
         let d = self.state_dim;
         let r2 = self.radius2;
         if d == 0 {
-            (0..self.counts[group]).for_each(|k| f(k, 1.0));
+            for k in 0..self.counts[group] {
+                (0..L).for_each(|l| f(l, k, 1.0));
+            }
             return;
         }
         let table = &*NEG_EXP;
         let coords = &self.coords[group];
         // the Garnets have 2 to 5 state features: a loop of known length, without branches
-        match (d, x.len() == d) {
-            (1, true) => kernels_of_fixed_dim::<1>(coords, x, r2, table, f),
-            (2, true) => kernels_of_fixed_dim::<2>(coords, x, r2, table, f),
-            (3, true) => kernels_of_fixed_dim::<3>(coords, x, r2, table, f),
-            (4, true) => kernels_of_fixed_dim::<4>(coords, x, r2, table, f),
-            (5, true) => kernels_of_fixed_dim::<5>(coords, x, r2, table, f),
-            (6, true) => kernels_of_fixed_dim::<6>(coords, x, r2, table, f),
+        let f = &mut f;
+        match (d, xs.iter().all(|x| x.len() == d)) {
+            (1, true) => kernels_of_fixed_dim::<1, L>(coords, xs, r2, table, f),
+            (2, true) => kernels_of_fixed_dim::<2, L>(coords, xs, r2, table, f),
+            (3, true) => kernels_of_fixed_dim::<3, L>(coords, xs, r2, table, f),
+            (4, true) => kernels_of_fixed_dim::<4, L>(coords, xs, r2, table, f),
+            (5, true) => kernels_of_fixed_dim::<5, L>(coords, xs, r2, table, f),
+            (6, true) => kernels_of_fixed_dim::<6, L>(coords, xs, r2, table, f),
             _ => {
                 for (k, c) in coords.chunks_exact(d).enumerate() {
-                    let d2 = squared_distance_within(x, c, r2);
-                    if d2 <= r2 {
-                        f(k, neg_exp(d2, table));
+                    for (l, x) in xs.iter().enumerate() {
+                        let d2 = squared_distance_within(x, c, r2);
+                        if d2 <= r2 {
+                            f(l, k, neg_exp(d2, table));
+                        }
                     }
                 }
             }
@@ -478,64 +474,35 @@ fn neg_exp(d2: f64, table: &[f64; NEG_EXP_LEN]) -> f64 {
     (-d2).exp()
 }
 
-/// [`Dictionary::group_kernels`] for centres of `D` coordinates (`x.len() == D`). The squared
-/// distance is summed in the same order as [`squared_distance_within`], in full: a centre it
-/// keeps has the same distance bit for bit, and a centre whose partial sum exceeded `r2` has a
-/// full sum above it too.
+/// `Dictionary::for_each_kernel` for centres of `D` coordinates (every `xs[l].len() == D`).
+/// The squared distance is summed in the same order as [`squared_distance_within`], in full: a
+/// centre it keeps has the same distance bit for bit, and a centre whose partial sum exceeded
+/// `r2` has a full sum above it too.
 #[inline]
-fn kernels_of_fixed_dim<const D: usize>(
-    coords: &[f64],
-    x: &[f64],
-    r2: f64,
-    table: &[f64; NEG_EXP_LEN],
-    mut f: impl FnMut(usize, f64),
-) {
-    let Ok(x) = <&[f64; D]>::try_from(x) else {
-        return;
-    };
-    for (k, c) in coords.chunks_exact(D).enumerate() {
-        let mut d2 = 0.0;
-        for i in 0..D {
-            let t = x[i] - c[i];
-            d2 += t * t;
-        }
-        if d2 <= r2 {
-            f(k, neg_exp(d2, table));
-        }
-    }
-}
-
-/// The number of states [`GaussianPairs::dots_all`] scores at once.
-const DOT_LANES: usize = 4;
-
-/// [`Dictionary::group_dots`] for centres of `D` coordinates (every `xs[l].len() == D`): the
-/// squared distances and the terms of [`kernels_of_fixed_dim`], each lane summed in the order of
-/// [`Dictionary::group_dot`].
-#[inline]
-fn dots_of_fixed_dim<const D: usize, const L: usize>(
+fn kernels_of_fixed_dim<const D: usize, const L: usize>(
     coords: &[f64],
     xs: &[&[f64]; L],
     r2: f64,
     table: &[f64; NEG_EXP_LEN],
-    w: &[f64],
-) -> [f64; L] {
+    f: &mut impl FnMut(usize, usize, f64),
+) {
     let xs: [[f64; D]; L] = std::array::from_fn(|l| std::array::from_fn(|i| xs[l][i]));
-    let w = &w[..coords.len() / D];
-    let mut sums = [SPARSE_DOT_ZERO; L];
-    for (c, &wk) in coords.chunks_exact(D).zip(w) {
-        for (x, sum) in xs.iter().zip(&mut sums) {
+    for (k, c) in coords.chunks_exact(D).enumerate() {
+        for (l, x) in xs.iter().enumerate() {
             let mut d2 = 0.0;
             for i in 0..D {
                 let t = x[i] - c[i];
                 d2 += t * t;
             }
             if d2 <= r2 {
-                *sum += neg_exp(d2, table) * wk;
+                f(l, k, neg_exp(d2, table));
             }
         }
     }
-    sums
 }
+
+/// The number of states [`GaussianPairs::dots_all`] scores at once.
+const DOT_LANES: usize = 4;
 
 /// `||x - c||^2`, or any value above `bound` as soon as the partial sum exceeds it.
 #[inline]
@@ -577,8 +544,9 @@ impl Features for GaussianPairs {
         let n = state_features.nrows();
         let na = out.len() / n.max(1);
         let d = state_features.ncols();
-        // the rows, contiguous
-        let x: Vec<f64> = state_features.iter().copied().collect();
+        // the rows, contiguous (a copy only when the view is not in standard layout)
+        let x = state_features.as_standard_layout();
+        let x = x.as_slice().expect("a standard-layout array is one slice");
         let row = |s: usize| &x[s * d..(s + 1) * d];
         let offsets: Vec<usize> = (0..na).map(|a| self.dictionary.group_offset(a)).collect();
         let mut s = 0;

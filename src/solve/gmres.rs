@@ -94,13 +94,16 @@ where
             apply(&basis[k], w);
             iterations += 1;
             let col = &mut h[k * (m + 1)..(k + 1) * (m + 1)];
-            // Modified Gram-Schmidt.
-            for (i, vi) in basis.iter().enumerate().take(k + 1) {
-                let hik = dot(w, vi);
+            // Modified Gram-Schmidt, each subtraction fused with the next product (one pass
+            // over `w` per basis vector; the same operations in the same order as a `dot`
+            // after each `axpy`).
+            let mut hik = dot(w, &basis[0]);
+            for i in 0..k {
                 col[i] = hik;
-                axpy(-hik, vi, w);
+                hik = axpy_dot(-hik, &basis[i], w, Some(&basis[i + 1]));
             }
-            let hnext = norm2(w);
+            col[k] = hik;
+            let hnext = axpy_dot(-hik, &basis[k], w, None).sqrt();
             col[k + 1] = hnext;
             for i in 0..k {
                 let (a, c) = (col[i], col[i + 1]);
@@ -127,9 +130,10 @@ where
             if basis.len() <= k {
                 basis.push(vec![0.0; n]);
             }
-            let next = &mut basis[k];
-            next.copy_from_slice(w);
-            scale(next, 1.0 / hnext);
+            let inv = 1.0 / hnext;
+            for (v, x) in basis[k].iter_mut().zip(w.iter()) {
+                *v = x * inv;
+            }
         }
         // Back-substitution for y, then x += V y.
         for i in (0..k).rev() {
@@ -160,6 +164,50 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     }
     for (l, (x, y)) in ra.iter().zip(rb).enumerate() {
         acc[l] += x * y;
+    }
+    combine(acc)
+}
+
+/// `y += alpha x`, then `dot(y, z)` (`dot(y, y)` when `z` is `None`) in one pass: bit for bit
+/// [`axpy`] followed by [`dot`], each entry of `y` updated before it enters its lane's sum.
+fn axpy_dot(alpha: f64, x: &[f64], y: &mut [f64], z: Option<&[f64]>) -> f64 {
+    debug_assert_eq!(x.len(), y.len());
+    let mut acc = [0.0; LANES];
+    let n = y.len();
+    let whole = n - n % LANES;
+    match z {
+        Some(z) => {
+            debug_assert_eq!(z.len(), n);
+            for ((xc, yc), zc) in x[..whole]
+                .chunks_exact(LANES)
+                .zip(y[..whole].chunks_exact_mut(LANES))
+                .zip(z[..whole].chunks_exact(LANES))
+            {
+                for l in 0..LANES {
+                    yc[l] += alpha * xc[l];
+                    acc[l] += yc[l] * zc[l];
+                }
+            }
+            for (l, i) in (whole..n).enumerate() {
+                y[i] += alpha * x[i];
+                acc[l] += y[i] * z[i];
+            }
+        }
+        None => {
+            for (xc, yc) in x[..whole]
+                .chunks_exact(LANES)
+                .zip(y[..whole].chunks_exact_mut(LANES))
+            {
+                for l in 0..LANES {
+                    yc[l] += alpha * xc[l];
+                    acc[l] += yc[l] * yc[l];
+                }
+            }
+            for (l, i) in (whole..n).enumerate() {
+                y[i] += alpha * x[i];
+                acc[l] += y[i] * y[i];
+            }
+        }
     }
     combine(acc)
 }
@@ -215,6 +263,31 @@ mod tests {
     use approx::assert_abs_diff_eq;
 
     use super::*;
+
+    #[test]
+    fn fused_axpy_dot_is_axpy_then_dot_bit_for_bit() {
+        // lengths around the lane width, values whose products round
+        for n in [0usize, 1, 7, 8, 9, 23, 64, 101] {
+            let f = |i: usize, k: f64| {
+                ((i as f64 + k) * 0.37).sin() * 1e3_f64.powf((i % 5) as f64 - 2.0)
+            };
+            let x: Vec<f64> = (0..n).map(|i| f(i, 0.1)).collect();
+            let y0: Vec<f64> = (0..n).map(|i| f(i, 2.3)).collect();
+            let z: Vec<f64> = (0..n).map(|i| f(i, 5.9)).collect();
+            let alpha = -0.7431;
+            let mut y1 = y0.clone();
+            axpy(alpha, &x, &mut y1);
+            let (d_z, d_y) = (dot(&y1, &z), dot(&y1, &y1));
+            let mut y2 = y0.clone();
+            let fused_z = axpy_dot(alpha, &x, &mut y2, Some(&z));
+            assert_eq!(y1, y2, "n = {n}");
+            let mut y3 = y0.clone();
+            let fused_y = axpy_dot(alpha, &x, &mut y3, None);
+            assert_eq!(y1, y3, "n = {n}");
+            assert_eq!(fused_z.to_bits(), d_z.to_bits(), "n = {n}");
+            assert_eq!(fused_y.to_bits(), d_y.to_bits(), "n = {n}");
+        }
+    }
 
     #[test]
     fn solves_a_small_nonsymmetric_system() {

@@ -201,7 +201,11 @@ impl Scorer for Ensemble {
     ///
     /// The rows that are data points of the booster's fit (row `s` holding, bit for bit, the
     /// features of the fit's state `s`) take the booster's cached scores, which are the same
-    /// sums; only the other rows are walked.
+    /// sums; only the other rows are walked, copied out, unless they are at least three
+    /// quarters of the rows: then every row is walked where it is (a grid of states, such as a
+    /// Garnet's, is walked box by box, see [`Tree::for_each_row_action`]).
+    ///
+    /// [`Tree::for_each_row_action`]: crate::learners::Tree::for_each_row_action
     fn scores_all(&self, features: ArrayView2<'_, f64>, out: &mut [f64]) {
         let (n, dim) = features.dim();
         let na = self.num_actions;
@@ -229,6 +233,12 @@ impl Scorer for Ensemble {
         let rest: Vec<usize> = (0..n).filter(|&r| !cached[r]).collect();
         if rest.is_empty() {
             return;
+        }
+        if rest.len() * 4 >= n * 3 {
+            // Most rows are not data points: walk them all, in the caller's layout (a grid of
+            // states stays one, see `Tree::for_each_row_action`), rather than copy the rest out;
+            // the data points' scores come out the same as the cached ones.
+            return self.walk_rows(features, out);
         }
         let rows = Array2::from_shape_fn((rest.len(), dim), |(i, k)| features[[rest[i], k]]);
         let mut scores = vec![0.0; rest.len() * na];

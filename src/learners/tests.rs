@@ -1618,6 +1618,12 @@ fn batch_predictions_match_rows() {
             model.predict_rows(view, &mut out);
             assert_eq!(out, expected);
         }
+        // The grid's rows reversed are no grid: the trees partition rows instead of boxes.
+        let reversed = x.slice(ndarray::s![..;-1, ..]).to_owned();
+        let mut out = vec![0.0; n * 5];
+        model.predict_rows(reversed.view(), &mut out);
+        let back: Vec<f64> = out.chunks(5).rev().flatten().copied().collect();
+        assert_eq!(back, expected);
         // Trees read the first four columns of wider rows; the linear model needs exactly four.
         let mut out = vec![0.0; n * 5];
         model.predict_rows(wide.view(), &mut out);

@@ -134,6 +134,102 @@ struct Flat {
     right: u32,
 }
 
+/// Rows that are a full grid in row-major order: row `r` is the point whose position in column
+/// `c` is `(r / strides[c]) % values[c].len()`, the last column fastest.
+#[derive(Debug, Clone, PartialEq)]
+struct Grid {
+    /// Per column, its distinct values, increasing.
+    values: Vec<Vec<f64>>,
+    /// Per column, the distance in rows between consecutive positions.
+    strides: Vec<usize>,
+}
+
+impl Grid {
+    /// The grid of the first `d` columns of the `n` rows of `features` (row-major, `stride`
+    /// values per row), or `None` when they are not one (`n` below 2 or `d` zero included). One
+    /// pass over the rows.
+    fn of(features: &[f64], n: usize, stride: usize, d: usize) -> Option<Grid> {
+        if d == 0 || n < 2 {
+            return None;
+        }
+        let row = |r: usize| &features[r * stride..r * stride + d];
+        let first = row(0);
+        let mut values = vec![Vec::new(); d];
+        let mut strides = vec![0; d];
+        let mut step = 1usize;
+        for c in (0..d).rev() {
+            // column c's values, at the rows where the later columns are back at their first
+            // values and the earlier ones have not moved yet
+            let mut v = vec![first[c]];
+            let mut r = step;
+            while r < n && row(r)[..c] == first[..c] {
+                let x = row(r)[c];
+                // increasing (NaN fails)
+                if !(x > v[v.len() - 1]) {
+                    return None;
+                }
+                v.push(x);
+                r += step;
+            }
+            strides[c] = step;
+            step = step.checked_mul(v.len())?;
+            values[c] = v;
+        }
+        if step != n {
+            return None;
+        }
+        // every row is the grid point of its index (an odometer over the positions)
+        let mut at = vec![0usize; d];
+        for r in 0..n {
+            let x = row(r);
+            if (0..d).any(|c| x[c] != values[c][at[c]]) {
+                return None;
+            }
+            for c in (0..d).rev() {
+                at[c] += 1;
+                if at[c] < values[c].len() {
+                    break;
+                }
+                at[c] = 0;
+            }
+        }
+        Some(Grid { values, strides })
+    }
+
+    /// Call `f(r)` for the rows of the box `bounds` (`[lo, hi)` position ranges, two per
+    /// column), each once; `index` is scratch of one entry per column.
+    fn for_each_row(&self, bounds: &[usize], index: &mut [usize], mut f: impl FnMut(usize)) {
+        let d = self.values.len();
+        if (0..d).any(|c| bounds[2 * c] >= bounds[2 * c + 1]) {
+            return;
+        }
+        for c in 0..d {
+            index[c] = bounds[2 * c];
+        }
+        let last = d - 1;
+        let (lo, hi) = (bounds[2 * last], bounds[2 * last + 1]);
+        loop {
+            let base: usize = (0..last).map(|c| index[c] * self.strides[c]).sum();
+            for r in base + lo..base + hi {
+                f(r);
+            }
+            // the next combination of the other columns' positions
+            let mut c = last;
+            loop {
+                if c == 0 {
+                    return;
+                }
+                c -= 1;
+                index[c] += 1;
+                if index[c] < bounds[2 * c + 1] {
+                    break;
+                }
+                index[c] = bounds[2 * c];
+            }
+        }
+    }
+}
+
 #[derive(Deserialize)]
 struct TreeParts<V> {
     num_features: usize,
@@ -362,10 +458,14 @@ impl<V> Tree<V> {
     }
 
     /// Call `f(r, a, value)` with the leaf value of `(features.row(r), a)` for every row `r` and
-    /// every action `a < num_actions`. The rows travel down the tree together, partitioned at
-    /// each feature split (the action set splits at action splits), so a batch costs about one
-    /// pass over the rows per level, without the unpredictable branches of one walk per row.
-    /// Returns `false`, calling nothing, when `features` has fewer than
+    /// every action `a < num_actions`, once each, in no particular order. The rows travel down
+    /// the tree together, partitioned at each feature split (the action set splits at action
+    /// splits), so a batch costs about one pass over the rows per level, without the
+    /// unpredictable branches of one walk per row. When the rows are a full grid in row-major
+    /// order (every combination of the distinct values of the columns the tree reads, the last
+    /// column fastest: the states of a Garnet), the tree is walked once with boxes of the grid
+    /// instead of rows, and each leaf visits the rows of its boxes directly: about one pass over
+    /// the rows in all. Returns `false`, calling nothing, when `features` has fewer than
     /// [`num_features`](Self::num_features) columns.
     pub fn for_each_row_action(
         &self,
@@ -404,6 +504,10 @@ impl<V> Tree<V> {
             (1u64 << num_actions) - 1
         };
         if all == 0 || n == 0 {
+            return true;
+        }
+        if let Some(grid) = Grid::of(features, n, d, self.num_features) {
+            self.paint(flat, &grid, all, &mut f);
             return true;
         }
         // Column by column, so that a split reads one contiguous column.
@@ -454,6 +558,61 @@ impl<V> Tree<V> {
             }
         }
         true
+    }
+
+    /// [`for_each_row_action`](Self::for_each_row_action) on the rows of `grid`: the tree
+    /// walked once with boxes (a range of value positions per column), each leaf calling `f`
+    /// for the rows of its box. A split on column `c` at `t` sends the positions whose values
+    /// are `<= t` left: a prefix of the column's increasing values, the same rows the row-wise
+    /// comparison sends left.
+    fn paint(&self, flat: &[Flat], grid: &Grid, all: u64, f: &mut impl FnMut(usize, usize, &V)) {
+        let d = grid.values.len();
+        // pending (node, action set), and their boxes in step: `2 d` bounds per entry
+        let mut stack = vec![(0u32, all)];
+        let mut boxes: Vec<usize> = grid.values.iter().flat_map(|v| [0, v.len()]).collect();
+        let mut current = vec![0usize; 2 * d];
+        let mut index = vec![0usize; d];
+        while let Some((i, set)) = stack.pop() {
+            let top = boxes.len() - 2 * d;
+            current.copy_from_slice(&boxes[top..]);
+            boxes.truncate(top);
+            let node = &flat[i as usize];
+            if node.left == 0 {
+                if let Node::Leaf { value } = &self.nodes[i as usize] {
+                    grid.for_each_row(&current, &mut index, |r| {
+                        let mut rest = set;
+                        while rest != 0 {
+                            f(r, rest.trailing_zeros() as usize, value);
+                            rest &= rest - 1;
+                        }
+                    });
+                }
+            } else if node.mask == 0 {
+                let c = node.feature as usize;
+                let threshold = node.threshold;
+                let split = grid.values[c].partition_point(|&v| v <= threshold);
+                let (lo, hi) = (current[2 * c], current[2 * c + 1]);
+                if split.max(lo) < hi {
+                    stack.push((node.right, set));
+                    boxes.extend_from_slice(&current);
+                    boxes[top + 2 * c] = split.max(lo);
+                }
+                if lo < split.min(hi) {
+                    stack.push((node.left, set));
+                    boxes.extend_from_slice(&current);
+                    let at = boxes.len() - 2 * d;
+                    boxes[at + 2 * c + 1] = split.min(hi);
+                }
+            } else {
+                let (l, r) = (set & node.mask, set & !node.mask);
+                for (child, part) in [(node.right, r), (node.left, l)] {
+                    if part != 0 {
+                        stack.push((child, part));
+                        boxes.extend_from_slice(&current);
+                    }
+                }
+            }
+        }
     }
 
     /// The nodes, root first (preorder).
@@ -553,6 +712,86 @@ impl<V> Tree<V> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The row-major grid of `values` (one list per column), `extra` constant columns after.
+    fn grid_rows(values: &[Vec<f64>], extra: usize) -> Vec<f64> {
+        let mut rows = vec![vec![]];
+        for v in values {
+            rows = rows
+                .into_iter()
+                .flat_map(|p: Vec<f64>| {
+                    v.iter().map(move |&x| {
+                        let mut q = p.clone();
+                        q.push(x);
+                        q
+                    })
+                })
+                .collect();
+        }
+        rows.into_iter()
+            .flat_map(|mut r| {
+                r.extend(std::iter::repeat_n(7.0, extra));
+                r
+            })
+            .collect()
+    }
+
+    #[test]
+    fn grids_are_recognised_and_nothing_else() {
+        let values = vec![vec![-1.5, 0.0, 2.0], vec![3.0], vec![0.25, 0.5, 4.0, 9.0]];
+        let x = grid_rows(&values, 0);
+        let grid = Grid::of(&x, 12, 3, 3).expect("a grid");
+        assert_eq!(grid.values, values);
+        assert_eq!(grid.strides, vec![4, 4, 1]);
+        // the first two columns of wider rows
+        let wide = grid_rows(&values[..2], 2);
+        let g = Grid::of(&wide, 3, 4, 2).expect("a grid of two columns");
+        assert_eq!(g.values, values[..2].to_vec());
+        // not grids: a row missing, a row repeated, two rows swapped, a decreasing column, a
+        // NaN, one row, no columns
+        assert_eq!(Grid::of(&x[..33], 11, 3, 3), None);
+        let mut repeated = x.clone();
+        repeated.extend_from_slice(&x[33..]);
+        assert_eq!(Grid::of(&repeated, 13, 3, 3), None);
+        let mut swapped = x.clone();
+        for i in 0..3 {
+            swapped.swap(3 + i, 6 + i);
+        }
+        assert_eq!(Grid::of(&swapped, 12, 3, 3), None);
+        let down = grid_rows(&[vec![2.0, 1.0], vec![0.0, 1.0]], 0);
+        assert_eq!(Grid::of(&down, 4, 2, 2), None);
+        let mut nan = x.clone();
+        nan[7] = f64::NAN;
+        assert_eq!(Grid::of(&nan, 12, 3, 3), None);
+        assert_eq!(Grid::of(&x[..3], 1, 3, 3), None);
+        assert_eq!(Grid::of(&x, 12, 3, 0), None);
+    }
+
+    #[test]
+    fn a_box_visits_each_of_its_rows_once() {
+        let values = vec![
+            vec![0.0, 1.0, 2.0],
+            vec![0.0, 1.0],
+            vec![0.0, 1.0, 2.0, 3.0],
+        ];
+        let x = grid_rows(&values, 0);
+        let grid = Grid::of(&x, 24, 3, 3).unwrap();
+        let mut index = vec![0; 3];
+        let bounds = [1, 3, 0, 2, 1, 3];
+        let mut seen = Vec::new();
+        grid.for_each_row(&bounds, &mut index, |r| seen.push(r));
+        let expected: Vec<usize> = (0..24)
+            .filter(|&r| {
+                let p = &x[3 * r..3 * r + 3];
+                (1.0..=2.0).contains(&p[0]) && (1.0..=2.0).contains(&p[2])
+            })
+            .collect();
+        assert_eq!(seen, expected);
+        // an empty range visits nothing
+        let mut none = 0;
+        grid.for_each_row(&[1, 1, 0, 2, 0, 4], &mut index, |_| none += 1);
+        assert_eq!(none, 0);
+    }
 
     #[test]
     fn depth_and_leaves_are_counted() {

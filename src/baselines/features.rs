@@ -385,6 +385,29 @@ impl Dictionary {
         sums
     }
 
+    /// [`group_dot`](Self::group_dot) when every weight of the group is zero (`+0.0` or
+    /// `-0.0`), bit for bit, found by a scan that stops at the first centre that decides it:
+    /// each term `k(x, c) w` is a zero of the weight's sign (`k >= 0` is finite), so the sum
+    /// from `-0.0` stays `-0.0` unless a centre within the cutoff has the weight `+0.0`, which
+    /// makes it `+0.0` for good.
+    pub fn group_zero_dot(&self, group: usize, x: &[f64], w: &[f64]) -> f64 {
+        debug_assert!(w[..self.counts[group]].iter().all(|v| *v == 0.0));
+        let d = self.state_dim;
+        if x.len() != d {
+            return self.group_dot(group, x, w);
+        }
+        let coords = &self.coords[group];
+        let near = |k: &usize| {
+            squared_distance_within(x, &coords[k * d..(k + 1) * d], self.radius2) <= self.radius2
+        };
+        let mut positive = (0..self.counts[group]).filter(|&k| w[k].is_sign_positive());
+        if positive.any(|k| near(&k)) {
+            0.0
+        } else {
+            SPARSE_DOT_ZERO
+        }
+    }
+
     /// Call `f(l, position in the group, kernel value)` for the centres of `group` within the
     /// cutoff of each point `xs[l]`: centre by centre in order, and the points in order at each
     /// centre (so each point sees its centres in order).
@@ -540,6 +563,8 @@ impl Features for GaussianPairs {
             *o = self.dictionary.group_dot(a, features, &weights[offset..]);
         }
     }
+    /// Four states at a time; a group whose weights are all zero (the weights of a zero reward)
+    /// by [`Dictionary::group_zero_dot`]. Bit for bit the sums of [`dots`](Features::dots).
     fn dots_all(&self, state_features: ArrayView2<'_, f64>, weights: &[f64], out: &mut [f64]) {
         let n = state_features.nrows();
         let na = out.len() / n.max(1);
@@ -549,11 +574,22 @@ impl Features for GaussianPairs {
         let x = x.as_slice().expect("a standard-layout array is one slice");
         let row = |s: usize| &x[s * d..(s + 1) * d];
         let offsets: Vec<usize> = (0..na).map(|a| self.dictionary.group_offset(a)).collect();
+        let zero: Vec<bool> = (0..na)
+            .map(|a| {
+                let group = &weights[offsets[a]..offsets[a] + self.dictionary.group_len(a)];
+                group.iter().all(|w| *w == 0.0)
+            })
+            .collect();
         let mut s = 0;
         while s + DOT_LANES <= n {
             let xs: [&[f64]; DOT_LANES] = std::array::from_fn(|l| row(s + l));
             for (a, &offset) in offsets.iter().enumerate() {
-                let sums = self.dictionary.group_dots(a, &xs, &weights[offset..]);
+                let w = &weights[offset..];
+                let sums = if zero[a] {
+                    xs.map(|x| self.dictionary.group_zero_dot(a, x, w))
+                } else {
+                    self.dictionary.group_dots(a, &xs, w)
+                };
                 for (l, v) in sums.into_iter().enumerate() {
                     out[(s + l) * na + a] = v;
                 }
@@ -561,7 +597,14 @@ impl Features for GaussianPairs {
             s += DOT_LANES;
         }
         for s in s..n {
-            self.dots(s, row(s), weights, &mut out[s * na..(s + 1) * na]);
+            for (a, &offset) in offsets.iter().enumerate() {
+                let w = &weights[offset..];
+                out[s * na + a] = if zero[a] {
+                    self.dictionary.group_zero_dot(a, row(s), w)
+                } else {
+                    self.dictionary.group_dot(a, row(s), w)
+                };
+            }
         }
     }
     fn check(&self, _: usize, num_actions: usize, feature_dim: usize) -> Result<(), String> {
@@ -725,6 +768,43 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn zero_weights_give_the_signed_zeros_of_the_sparse_dots() {
+        // all +0, all -0, and mixed signs; states within the cutoff of some centres, and far
+        // from every centre (the sum from -0.0 stays -0.0)
+        let d = 3;
+        let mut dict = Dictionary::new(d, 2, 1e-12).unwrap();
+        for j in 0..40 {
+            let c: Vec<f64> = (0..d).map(|i| ((j * 7 + i * 2) % 9) as f64).collect();
+            dict.push(j % 2, &c).unwrap();
+        }
+        let features = GaussianPairs { dictionary: dict };
+        let patterns: [fn(usize) -> f64; 3] =
+            [|_| 0.0, |_| -0.0, |j| if j % 3 == 0 { 0.0 } else { -0.0 }];
+        let states = ndarray::Array2::from_shape_fn((9, d), |(s, i)| match s {
+            0..=5 => ((s * 2 + i) % 9) as f64,
+            _ => 100.0 + (s + i) as f64,
+        });
+        let mut signs = std::collections::HashSet::new();
+        for pattern in patterns {
+            let weights: Vec<f64> = (0..40).map(pattern).collect();
+            let mut all = vec![1.0; 9 * 2];
+            features.dots_all(states.view(), &weights, &mut all);
+            for s in 0..9 {
+                for a in 0..2 {
+                    let mut phi = Vec::new();
+                    features.phi(s, states.row(s).as_slice().unwrap(), a, &mut phi);
+                    let expected = sparse_dot(&phi, &weights);
+                    let got = all[s * 2 + a];
+                    assert_eq!(got.to_bits(), expected.to_bits(), "s = {s}, a = {a}");
+                    signs.insert(got.to_bits());
+                }
+            }
+        }
+        // both zeros occur, so the test tells them apart
+        assert_eq!(signs.len(), 2);
     }
 
     #[test]

@@ -86,12 +86,9 @@ impl Ensemble {
     /// every row.
     fn walk_rows(&self, features: ArrayView2<'_, f64>, out: &mut [f64]) {
         out.fill(0.0);
-        let mut buf = vec![0.0; out.len()];
         for (step, model) in &self.terms {
-            model.predict_rows(features, &mut buf);
-            for (o, k) in out.iter_mut().zip(&buf) {
-                *o -= step * k;
-            }
+            // `o + (-step) k` is `o - step k` bit for bit (negation is exact)
+            model.add_rows(features, -step, out);
         }
     }
 
@@ -316,6 +313,10 @@ impl WeakModel for SharedModel {
 
     fn predict_rows(&self, features: ArrayView2<'_, f64>, out: &mut [f64]) {
         self.model.predict_rows(features, out)
+    }
+
+    fn add_rows(&self, features: ArrayView2<'_, f64>, scale: f64, out: &mut [f64]) {
+        self.model.add_rows(features, scale, out)
     }
 
     fn check(&self, num_actions: usize, feature_dim: usize) -> Result<(), String> {

@@ -249,6 +249,18 @@ pub trait WeakModel: Send + Sync + Debug {
         }
     }
 
+    /// `out[i] += scale * p[i]` for the values `p` that [`predict_rows`](WeakModel::predict_rows)
+    /// writes (NaN where it writes NaN): what a booster does with each of its terms. The default
+    /// predicts into a buffer and adds it; the trees add each leaf value as they reach it, with
+    /// the same operations, so the sums are the same bit for bit.
+    fn add_rows(&self, features: ArrayView2<'_, f64>, scale: f64, out: &mut [f64]) {
+        let mut buf = vec![0.0; out.len()];
+        self.predict_rows(features, &mut buf);
+        for (o, p) in out.iter_mut().zip(&buf) {
+            *o += scale * p;
+        }
+    }
+
     /// `Ok(())` when the model can be evaluated on tasks with `num_actions` actions and
     /// `feature_dim` state features (a loaded model may not fit); else what disagrees. The
     /// default accepts everything.

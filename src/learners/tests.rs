@@ -1624,6 +1624,24 @@ fn batch_predictions_match_rows() {
         model.predict_rows(reversed.view(), &mut out);
         let back: Vec<f64> = out.chunks(5).rev().flatten().copied().collect();
         assert_eq!(back, expected);
+        // Adding scaled values equals predicting, then adding, bit for bit (grid or not).
+        for view in [x.view(), reversed.view(), wide.view()] {
+            let start: Vec<f64> = (0..n * 5).map(|i| (i as f64 * 0.37).sin()).collect();
+            let mut predicted = vec![0.0; n * 5];
+            model.predict_rows(view, &mut predicted);
+            let by_hand: Vec<u64> = start
+                .iter()
+                .zip(&predicted)
+                .map(|(o, p)| (o + -0.7 * p).to_bits())
+                .collect();
+            let mut added = start.clone();
+            model.add_rows(view, -0.7, &mut added);
+            let added: Vec<u64> = added.iter().map(|v| v.to_bits()).collect();
+            assert_eq!(added, by_hand, "model {i}");
+        }
+        let mut bad_sum = vec![0.0; n * 5 - 1];
+        model.add_rows(x.view(), 1.0, &mut bad_sum);
+        assert!(bad_sum.iter().all(|v| v.is_nan()));
         // Trees read the first four columns of wider rows; the linear model needs exactly four.
         let mut out = vec![0.0; n * 5];
         model.predict_rows(wide.view(), &mut out);

@@ -225,6 +225,35 @@ fn eval_rows(
     }
 }
 
+/// Add `scale` times a weak-learner tree's values on a batch of rows, every action, to `out`
+/// (see [`WeakModel::add_rows`]): each leaf value is added where the batch walk reaches it
+/// (every row and action once), the same operation as adding the values of [`eval_rows`].
+fn add_rows(
+    tree: &Tree<f64>,
+    encoded: Option<&Encoded>,
+    features: ArrayView2<'_, f64>,
+    scale: f64,
+    out: &mut [f64],
+) {
+    let n = features.nrows();
+    if encoded.is_some() || n == 0 {
+        let mut buf = vec![0.0; out.len()];
+        eval_rows(tree, encoded, features, &mut buf);
+        for (o, p) in out.iter_mut().zip(&buf) {
+            *o += scale * p;
+        }
+        return;
+    }
+    let k = out.len() / n;
+    if k == 0
+        || k * n != out.len()
+        || !tree.for_each_row_action(features, k, |r, a, &v| out[r * k + a] += scale * v)
+    {
+        // what adding eval_rows's NaN gives
+        out.fill(f64::NAN);
+    }
+}
+
 /// Evaluate a weak-learner tree for every action at once (one walk of the shared path).
 fn eval_actions(tree: &Tree<f64>, encoded: Option<&Encoded>, features: &[f64], out: &mut [f64]) {
     if let Some(e) = encoded {
@@ -304,6 +333,9 @@ macro_rules! tree_model {
             }
             fn predict_rows(&self, features: ArrayView2<'_, f64>, out: &mut [f64]) {
                 eval_rows(&self.tree, self.encoded.as_ref(), features, out)
+            }
+            fn add_rows(&self, features: ArrayView2<'_, f64>, scale: f64, out: &mut [f64]) {
+                add_rows(&self.tree, self.encoded.as_ref(), features, scale, out)
             }
             fn check(&self, num_actions: usize, feature_dim: usize) -> Result<(), String> {
                 check_sizes(&self.tree, self.encoded.as_ref(), num_actions, feature_dim)

@@ -178,14 +178,23 @@ impl Grid {
         if step != n {
             return None;
         }
-        // every row is the grid point of its index (an odometer over the positions)
-        let mut at = vec![0usize; d];
-        for r in 0..n {
-            let x = row(r);
-            if (0..d).any(|c| x[c] != values[c][at[c]]) {
-                return None;
+        // every row is the grid point of its index: run by run of the last column (an
+        // odometer over the other columns' positions)
+        let last = d - 1;
+        let mut at = vec![0usize; last];
+        let mut lead = vec![0.0; last];
+        for run in 0..n / values[last].len() {
+            for c in 0..last {
+                lead[c] = values[c][at[c]];
             }
-            for c in (0..d).rev() {
+            let first = run * values[last].len();
+            for (j, &v) in values[last].iter().enumerate() {
+                let x = row(first + j);
+                if x[last] != v || x[..last] != lead[..] {
+                    return None;
+                }
+            }
+            for c in (0..last).rev() {
                 at[c] += 1;
                 if at[c] < values[c].len() {
                     break;

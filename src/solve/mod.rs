@@ -392,6 +392,8 @@ struct PolicySystem {
     offsets: Vec<usize>,
     next: Vec<u32>,
     coef: Vec<f64>,
+    /// The length of every row, when they all have the same (a Garnet's branching).
+    width: Option<usize>,
 }
 
 /// States per block of a parallel product: blocks are fixed, so results are identical for any
@@ -407,6 +409,7 @@ impl PolicySystem {
             offsets,
             next,
             coef,
+            width,
         } = self;
         offsets.clear();
         next.clear();
@@ -423,15 +426,49 @@ impl PolicySystem {
             coef.extend(p.iter().map(|&p| g * p));
             offsets.push(next.len());
         }
+        let first = offsets.get(1).copied().unwrap_or(0);
+        *width = offsets
+            .windows(2)
+            .all(|w| w[1] - w[0] == first)
+            .then_some(first);
     }
 
     /// `out = (I - gamma P_pi) x`.
     fn apply(&self, x: &[f64], out: &mut [f64]) {
+        match self.width {
+            Some(2) => self.apply_fixed::<2>(x, out),
+            Some(3) => self.apply_fixed::<3>(x, out),
+            Some(4) => self.apply_fixed::<4>(x, out),
+            Some(5) => self.apply_fixed::<5>(x, out),
+            Some(6) => self.apply_fixed::<6>(x, out),
+            Some(7) => self.apply_fixed::<7>(x, out),
+            Some(8) => self.apply_fixed::<8>(x, out),
+            Some(9) => self.apply_fixed::<9>(x, out),
+            Some(10) => self.apply_fixed::<10>(x, out),
+            _ => fill(out, |s| {
+                let (lo, hi) = (self.offsets[s], self.offsets[s + 1]);
+                let mut acc = 0.0;
+                for (&n, &c) in self.next[lo..hi].iter().zip(&self.coef[lo..hi]) {
+                    acc += c * x[n as usize];
+                }
+                x[s] - acc
+            }),
+        }
+    }
+
+    /// [`apply`](Self::apply) when every row has `L` entries (the Garnets' 2 to 10 next
+    /// states): a loop of known length, the same terms in the same order.
+    fn apply_fixed<const L: usize>(&self, x: &[f64], out: &mut [f64]) {
         fill(out, |s| {
-            let (lo, hi) = (self.offsets[s], self.offsets[s + 1]);
+            let next: &[u32; L] = self.next[s * L..(s + 1) * L]
+                .try_into()
+                .expect("rows of L entries");
+            let coef: &[f64; L] = self.coef[s * L..(s + 1) * L]
+                .try_into()
+                .expect("rows of L entries");
             let mut acc = 0.0;
-            for (&n, &c) in self.next[lo..hi].iter().zip(&self.coef[lo..hi]) {
-                acc += c * x[n as usize];
+            for j in 0..L {
+                acc += coef[j] * x[next[j] as usize];
             }
             x[s] - acc
         });

@@ -1,10 +1,27 @@
-//! The vocabulary every layer shares: the tie rule, the sign, and file errors.
+//! The vocabulary every layer shares: the tie rule, the sign, rows as slices, and file errors.
 //!
 //! Every argmax over actions in rcal (the expert by policy iteration, the greedy policy of a
 //! score, the booster's `a*_i` and `b*_j`) breaks ties to the lowest index with
 //! [`argmax_lowest`], and every sign is [`sign`] (`sgn(0) = 0`). [`IoError`] is the I/O variant
 //! of each area's error (an MDP file, a demonstration file), so that the low layers return their
 //! own errors and still name the file.
+
+/// Call `f(r, row)` for every row `r` of `rows`, in order, each row as one slice: read in place
+/// when the view is in standard layout (row-major, contiguous), else from one row-major copy of
+/// the view. The per-row models (a scorer, a weak model, a feature map) take their state
+/// features as slices.
+pub(crate) fn for_each_row(rows: ndarray::ArrayView2<'_, f64>, mut f: impl FnMut(usize, &[f64])) {
+    let d = rows.ncols();
+    if d == 0 {
+        (0..rows.nrows()).for_each(|r| f(r, &[]));
+        return;
+    }
+    let x = rows.as_standard_layout();
+    let flat = x.as_slice().expect("a standard-layout array is one slice");
+    for (r, row) in flat.chunks_exact(d).enumerate() {
+        f(r, row);
+    }
+}
 
 /// Relative tolerance of the tie rule: `1e-9 * max(1, |max|)`.
 pub const TIE_TOLERANCE: f64 = 1e-9;

@@ -86,19 +86,13 @@ pub trait Scorer: Send + Sync + Debug {
     /// The default calls [`scores`](Scorer::scores) state by state; a scorer that is faster in
     /// another order (an ensemble, model by model) overrides it.
     fn scores_all(&self, features: ndarray::ArrayView2<'_, f64>, out: &mut [f64]) {
-        let na = out.len() / features.nrows().max(1);
-        let mut buf = Vec::new();
-        for (s, chunk) in out.chunks_mut(na.max(1)).enumerate() {
-            let row = features.row(s);
-            match row.as_slice() {
-                Some(x) => self.scores(s, x, chunk),
-                None => {
-                    buf.clear();
-                    buf.extend(row.iter().copied());
-                    self.scores(s, &buf, chunk)
-                }
+        let na = (out.len() / features.nrows().max(1)).max(1);
+        let mut chunks = out.chunks_mut(na);
+        crate::base::for_each_row(features, |s, x| {
+            if let Some(chunk) = chunks.next() {
+                self.scores(s, x, chunk);
             }
-        }
+        });
     }
 
     /// `Ok(())` when the scorer can score a task of these sizes (a loaded model may not fit);

@@ -58,13 +58,13 @@ pub trait Features: Send + Sync + Debug {
     /// The default calls `dots` state by state; a map may score several states at once, each
     /// sum in the same order.
     fn dots_all(&self, state_features: ArrayView2<'_, f64>, weights: &[f64], out: &mut [f64]) {
-        let na = out.len() / state_features.nrows().max(1);
-        let d = state_features.ncols();
-        let x = state_features.as_standard_layout();
-        let x = x.as_slice().expect("a standard-layout array is one slice");
-        for (s, chunk) in out.chunks_mut(na.max(1)).enumerate() {
-            self.dots(s, &x[s * d..(s + 1) * d], weights, chunk);
-        }
+        let na = (out.len() / state_features.nrows().max(1)).max(1);
+        let mut chunks = out.chunks_mut(na);
+        crate::base::for_each_row(state_features, |s, x| {
+            if let Some(chunk) = chunks.next() {
+                self.dots(s, x, weights, chunk);
+            }
+        });
     }
 
     /// `Ok(())` when the map can be applied to a task of these sizes, else what disagrees.

@@ -241,12 +241,11 @@ pub trait WeakModel: Send + Sync + Debug {
             out.fill(f64::NAN);
             return;
         }
-        for (row, chunk) in features.rows().into_iter().zip(out.chunks_mut(k)) {
-            match row.as_slice() {
-                Some(x) => self.predict_actions(x, chunk),
-                None => self.predict_actions(&row.to_vec(), chunk),
-            }
-        }
+        let mut chunks = out.chunks_mut(k);
+        crate::base::for_each_row(features, |_, x| {
+            let chunk = chunks.next().expect("one chunk of k values per row");
+            self.predict_actions(x, chunk);
+        });
     }
 
     /// `out[i] += scale * p[i]` for the values `p` that [`predict_rows`](WeakModel::predict_rows)

@@ -165,7 +165,7 @@ impl Grid {
             while r < n && row(r)[..c] == first[..c] {
                 let x = row(r)[c];
                 // increasing (NaN fails)
-                if !(x > v[v.len() - 1]) {
+                if x.partial_cmp(&v[v.len() - 1]) != Some(std::cmp::Ordering::Greater) {
                     return None;
                 }
                 v.push(x);

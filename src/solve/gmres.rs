@@ -171,43 +171,35 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// `y += alpha x`, then `dot(y, z)` (`dot(y, y)` when `z` is `None`) in one pass: bit for bit
 /// [`axpy`] followed by [`dot`], each entry of `y` updated before it enters its lane's sum.
 fn axpy_dot(alpha: f64, x: &[f64], y: &mut [f64], z: Option<&[f64]>) -> f64 {
+    match z {
+        Some(z) => axpy_dot_lanes::<false>(alpha, x, y, z),
+        // `z` is not read when `SELF`: `x` stands in for it, with the right length
+        None => axpy_dot_lanes::<true>(alpha, x, y, x),
+    }
+}
+
+/// The loop of [`axpy_dot`]: the second factor of each product is the updated `y` itself when
+/// `SELF`, else `z` (one loop for both, the choice folded at compile time).
+#[inline(always)]
+fn axpy_dot_lanes<const SELF: bool>(alpha: f64, x: &[f64], y: &mut [f64], z: &[f64]) -> f64 {
     debug_assert_eq!(x.len(), y.len());
+    debug_assert_eq!(z.len(), y.len());
     let mut acc = [0.0; LANES];
     let n = y.len();
     let whole = n - n % LANES;
-    match z {
-        Some(z) => {
-            debug_assert_eq!(z.len(), n);
-            for ((xc, yc), zc) in x[..whole]
-                .chunks_exact(LANES)
-                .zip(y[..whole].chunks_exact_mut(LANES))
-                .zip(z[..whole].chunks_exact(LANES))
-            {
-                for l in 0..LANES {
-                    yc[l] += alpha * xc[l];
-                    acc[l] += yc[l] * zc[l];
-                }
-            }
-            for (l, i) in (whole..n).enumerate() {
-                y[i] += alpha * x[i];
-                acc[l] += y[i] * z[i];
-            }
+    for ((xc, yc), zc) in x[..whole]
+        .chunks_exact(LANES)
+        .zip(y[..whole].chunks_exact_mut(LANES))
+        .zip(z[..whole].chunks_exact(LANES))
+    {
+        for l in 0..LANES {
+            yc[l] += alpha * xc[l];
+            acc[l] += yc[l] * if SELF { yc[l] } else { zc[l] };
         }
-        None => {
-            for (xc, yc) in x[..whole]
-                .chunks_exact(LANES)
-                .zip(y[..whole].chunks_exact_mut(LANES))
-            {
-                for l in 0..LANES {
-                    yc[l] += alpha * xc[l];
-                    acc[l] += yc[l] * yc[l];
-                }
-            }
-            for (l, i) in (whole..n).enumerate() {
-                y[i] += alpha * x[i];
-                acc[l] += y[i] * y[i];
-            }
-        }
+    }
+    for (l, i) in (whole..n).enumerate() {
+        y[i] += alpha * x[i];
+        acc[l] += y[i] * if SELF { y[i] } else { z[i] };
     }
     combine(acc)
 }

@@ -104,6 +104,21 @@ impl IoError {
             message: source.to_string(),
         }
     }
+
+    /// The error on `path` whose one-line message `text` names the path first (`"{path}: ..."`,
+    /// the form of the area errors): the message is kept without that prefix, so that the
+    /// error displays as `text` again.
+    pub(crate) fn from_message(path: String, kind: std::io::ErrorKind, text: String) -> Self {
+        let message = text
+            .strip_prefix(&format!("{path}: "))
+            .unwrap_or(&text)
+            .to_string();
+        IoError {
+            path,
+            kind,
+            message,
+        }
+    }
 }
 
 #[cfg(test)]

@@ -244,16 +244,7 @@ impl From<ReadError> for crate::base::IoError {
             | ReadError::NotText { path, .. }
             | ReadError::NotUtf8 { path, .. } => (path.clone(), std::io::ErrorKind::InvalidData),
         };
-        let text = e.to_string();
-        let message = text
-            .strip_prefix(&format!("{path}: "))
-            .unwrap_or(&text)
-            .to_string();
-        crate::base::IoError {
-            path,
-            kind,
-            message,
-        }
+        crate::base::IoError::from_message(path, kind, e.to_string())
     }
 }
 

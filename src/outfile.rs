@@ -256,16 +256,7 @@ impl From<OutputError> for crate::base::IoError {
                 (path.clone(), io::ErrorKind::InvalidInput)
             }
         };
-        let text = e.to_string();
-        let message = text
-            .strip_prefix(&format!("{path}: "))
-            .unwrap_or(&text)
-            .to_string();
-        crate::base::IoError {
-            path,
-            kind,
-            message,
-        }
+        crate::base::IoError::from_message(path, kind, e.to_string())
     }
 }
 

@@ -26,6 +26,8 @@ STUDY=(
   "highway-random-paper|experiment highway-random --preset paper"
   "garnet-paper|experiment garnet --preset paper"
   "garnet-random-paper|experiment garnet-random --preset paper"
+  # the paper's Garnets with random trajectories on 20 of the 100 datasets (a fifth of the time)
+  "garnet-random-20|experiment garnet-random --preset paper --datasets 20"
   # the number of weak learners (figures 4b, 6a): a rounds sweep costs one 100-round fit
   "highway-rounds|experiment highway --preset paper --he 20 --algorithms rcal,boosted,tree --sweep rounds=$ROUNDS"
   "highway-random-rounds|experiment highway-random --preset paper --he 20 --algorithms rcal,boosted,tree --sweep rounds=$ROUNDS"
@@ -53,6 +55,8 @@ STUDY=(
   "tune-highway-random|tune highway-random --preset paper"
   "tune-garnet|tune garnet --preset paper --validation-datasets 2"
   "tune-garnet-random|tune garnet-random --preset paper --validation-datasets 2"
+  # the same tuning tested on 20 of the 100 datasets (its validation phase is the one above)
+  "tune-garnet-random-20|tune garnet-random --preset paper --validation-datasets 2 --datasets 20"
 )
 
 list() {

@@ -387,6 +387,26 @@ fn an_interrupted_or_sharded_tuning_gives_the_same_choice_and_test_summary() {
     let o = tune.run(&options(&sharded), &()).unwrap();
     assert!(matches!(o, TuneOutcome::Done { .. }));
     assert_eq!(read(&sharded.join("test/summary.json")), summary);
+
+    // The test phase alone: refused before chosen.json exists; then, in a folder that kept only
+    // a finished tuning's tune.json and chosen.json, the same test protocol, with nothing of
+    // validation/ read or written.
+    let kept = common::scratch("tune-test-only");
+    let alone = TuneOptions {
+        phase: Some(Phase::Test),
+        ..options(&kept)
+    };
+    let e = tune.run(&alone, &()).unwrap_err().to_string();
+    assert!(e.contains("needs chosen.json"), "{e}");
+    assert!(!kept.join("test").exists() && !kept.join("validation").exists());
+    for f in ["tune.json", "chosen.json"] {
+        std::fs::copy(whole.join(f), kept.join(f)).unwrap();
+    }
+    let o = tune.run(&alone, &()).unwrap();
+    assert!(matches!(o, TuneOutcome::Done { .. }));
+    assert_eq!(read(&kept.join("test/summary.json")), summary);
+    assert_eq!(read(&kept.join("chosen.json")), chosen);
+    assert!(!kept.join("validation").exists());
 }
 
 #[test]

@@ -46,8 +46,9 @@ pub struct TuneArgs {
     #[arg(long, value_parser = parse_shard)]
     shard: Option<ShardArg>,
     /// validation: stop once chosen.json is written (without --shard), or shard the validation
-    /// phase (with it); test: shard the test phase (needs chosen.json) [with --shard: test once
-    /// chosen.json exists, else validation; without: both phases].
+    /// phase (with it); test: the test phase alone at the settings of chosen.json, without
+    /// reading validation/ (needs chosen.json; with --shard, one shard of it) [with --shard:
+    /// test once chosen.json exists, else validation; without: both phases].
     #[arg(long, value_parser = parse_phase)]
     phase: Option<Phase>,
     /// Print each algorithm's grid and the run counts, and stop.
@@ -136,8 +137,13 @@ pub fn run(args: TuneArgs, registry: &rcal::registry::Registry) -> rcal::Result<
         }
         TuneOutcome::Done { test, .. } => {
             let printed = super::print(&test.table());
+            let folders = match options.phase {
+                // the test phase alone: validation/ was not read
+                Some(Phase::Test) => "test/",
+                _ => "tune.json, validation/ALGO/, chosen.json, test/",
+            };
             eprintln!(
-                "{wall:.1} s wall; outputs in {out}: tune.json, validation/ALGO/, chosen.json, test/ (runs.jsonl, config.json, summary.json, paired.json, table.txt, plots)"
+                "{wall:.1} s wall; outputs in {out}: {folders} (runs.jsonl, config.json, summary.json, paired.json, table.txt, plots)"
             );
             printed?;
             fail_on(std::slice::from_ref(&*test))

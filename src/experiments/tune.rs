@@ -38,6 +38,11 @@
 //! missing, and goes on: the choice, then the test phase (or, with [`TuneOptions::phase`]
 //! `Validation`, stops after the choice, so the test phase can be sharded in turn). A shard's
 //! phase is [`TuneOptions::phase`], or by default the test phase once `chosen.json` exists.
+//!
+//! [`TuneOptions::phase`] `Test` without a shard runs the test phase alone, at the settings of
+//! `chosen.json`, and reads nothing of `validation/`: a folder holding only `tune.json` and
+//! `chosen.json` (those of a finished tuning, kept when its runs were not) runs its test
+//! protocol, the same as the whole tuning's.
 
 use std::collections::BTreeMap;
 use std::collections::HashSet;
@@ -309,7 +314,9 @@ pub struct TuneOptions {
     /// With a shard: the phase it belongs to (`None`: the test phase once `chosen.json` exists,
     /// else the validation phase; `Test` refuses to start before `chosen.json` exists). Without a
     /// shard: `Validation` stops once `chosen.json` is written (so the test phase can be sharded
-    /// next), `None` or `Test` goes on to the end. Default `None`.
+    /// next); `Test` runs the test phase alone at the settings of `chosen.json`, without reading
+    /// the validation folders (refused before `chosen.json` exists); `None` runs both phases.
+    /// Default `None`.
     pub phase: Option<Phase>,
 }
 
@@ -525,6 +532,12 @@ impl<'a> Tune<'a> {
         let out = &options.out;
         std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
         let sharded = options.shard != Shard::ALL;
+        let needs_chosen = || {
+            invalid(format!(
+                "{}: the test phase needs chosen.json: finish the validation phase first (a run without --phase, or with --phase validation, which merges its shards and chooses)",
+                out.display()
+            ))
+        };
         // Shards may run side by side; the merging run has the folder to itself.
         let _lock = if sharded {
             crate::lock::FolderLock::shared(out)?
@@ -544,12 +557,7 @@ impl<'a> Tune<'a> {
                 options.shard.index, options.shard.count
             ));
             let test = match options.phase {
-                Some(Phase::Test) if !chosen_path.exists() => {
-                    return Err(invalid(format!(
-                        "{}: the test phase needs chosen.json: finish the validation phase first (its shards, then a run without --shard that merges them and chooses)",
-                        out.display()
-                    )));
-                }
+                Some(Phase::Test) if !chosen_path.exists() => return Err(needs_chosen()),
                 Some(p) => p == Phase::Test,
                 None => chosen_path.exists(),
             };
@@ -579,9 +587,44 @@ impl<'a> Tune<'a> {
             }
             return Ok(TuneOutcome::ValidationShard(summaries));
         }
-        observer.phase_started(Phase::Validation, &grids, Shard::ALL);
+        let chosen = if options.phase == Some(Phase::Test) {
+            // The test phase alone, at the settings of chosen.json (the validation folders are
+            // not read: they may be gone, chosen.json and tune.json kept).
+            if !chosen_path.exists() {
+                return Err(needs_chosen());
+            }
+            read_chosen(&chosen_path)?
+        } else {
+            let chosen = self.validate(out, &grids, &run_options, observer)?;
+            if options.phase == Some(Phase::Validation) {
+                return Ok(TuneOutcome::Chosen(chosen));
+            }
+            chosen
+        };
+        observer.phase_started(Phase::Test, &grids, Shard::ALL);
+        let config = self.test_config(&chosen);
+        let sub = PathBuf::from("test");
+        self.merge_shards(Phase::Test, out, &sub, &config, observer)?;
+        let test = self.run_one(Phase::Test, config, &run_options(out.join(&sub)), observer)?;
+        Ok(TuneOutcome::Done {
+            chosen,
+            test: Box::new(test),
+        })
+    }
+
+    /// The validation phase of a run without a shard: each grid's experiment (merging its
+    /// shards first), the choice, written to `out/chosen.json`.
+    fn validate(
+        &self,
+        out: &Path,
+        grids: &[AlgorithmGrid],
+        run_options: &dyn Fn(PathBuf) -> RunOptions,
+        observer: &dyn TuneObserver,
+    ) -> Result<Chosen> {
+        observer.phase_started(Phase::Validation, grids, Shard::ALL);
+        let chosen_path = out.join("chosen.json");
         let mut chosen = Chosen::new();
-        for g in &grids {
+        for g in grids {
             if g.is_empty() {
                 chosen.insert(
                     g.algorithm.clone(),
@@ -621,18 +664,7 @@ impl<'a> Tune<'a> {
         }
         write_json(&chosen_path, &chosen)?;
         observer.chosen(&chosen);
-        if options.phase == Some(Phase::Validation) {
-            return Ok(TuneOutcome::Chosen(chosen));
-        }
-        observer.phase_started(Phase::Test, &grids, Shard::ALL);
-        let config = self.test_config(&chosen);
-        let sub = PathBuf::from("test");
-        self.merge_shards(Phase::Test, out, &sub, &config, observer)?;
-        let test = self.run_one(Phase::Test, config, &run_options(out.join(&sub)), observer)?;
-        Ok(TuneOutcome::Done {
-            chosen,
-            test: Box::new(test),
-        })
+        Ok(chosen)
     }
 
     fn run_one(

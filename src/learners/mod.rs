@@ -213,6 +213,17 @@ impl Rows<'_> {
     }
 }
 
+/// `out[i] += scale * p[i]` for the values `p` that `predict` writes into a buffer of `out`'s
+/// length: [`WeakModel::add_rows`] by way of a prediction (its default, and the trees' on the
+/// rows they do not walk themselves).
+pub(crate) fn add_predicted(out: &mut [f64], scale: f64, predict: impl FnOnce(&mut [f64])) {
+    let mut buf = vec![0.0; out.len()];
+    predict(&mut buf);
+    for (o, p) in out.iter_mut().zip(&buf) {
+        *o += scale * p;
+    }
+}
+
 /// A fitted weak function `k(x, a)`: object-safe, serialisable under a registered name.
 #[typetag::serde(tag = "type")]
 pub trait WeakModel: Send + Sync + Debug {
@@ -253,11 +264,7 @@ pub trait WeakModel: Send + Sync + Debug {
     /// predicts into a buffer and adds it; the trees add each leaf value as they reach it, with
     /// the same operations, so the sums are the same bit for bit.
     fn add_rows(&self, features: ArrayView2<'_, f64>, scale: f64, out: &mut [f64]) {
-        let mut buf = vec![0.0; out.len()];
-        self.predict_rows(features, &mut buf);
-        for (o, p) in out.iter_mut().zip(&buf) {
-            *o += scale * p;
-        }
+        add_predicted(out, scale, |buf| self.predict_rows(features, buf));
     }
 
     /// `Ok(())` when the model can be evaluated on tasks with `num_actions` actions and

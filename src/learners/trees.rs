@@ -237,12 +237,7 @@ fn add_rows(
 ) {
     let n = features.nrows();
     if encoded.is_some() || n == 0 {
-        let mut buf = vec![0.0; out.len()];
-        eval_rows(tree, encoded, features, &mut buf);
-        for (o, p) in out.iter_mut().zip(&buf) {
-            *o += scale * p;
-        }
-        return;
+        return super::add_predicted(out, scale, |buf| eval_rows(tree, encoded, features, buf));
     }
     let k = out.len() / n;
     if k == 0

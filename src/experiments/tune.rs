@@ -595,7 +595,7 @@ impl<'a> Tune<'a> {
             }
             read_chosen(&chosen_path)?
         } else {
-            let chosen = self.validate(out, &grids, &run_options, observer)?;
+            let chosen = self.validate(out, &chosen_path, &grids, &run_options, observer)?;
             if options.phase == Some(Phase::Validation) {
                 return Ok(TuneOutcome::Chosen(chosen));
             }
@@ -613,16 +613,16 @@ impl<'a> Tune<'a> {
     }
 
     /// The validation phase of a run without a shard: each grid's experiment (merging its
-    /// shards first), the choice, written to `out/chosen.json`.
+    /// shards first), the choice, written to `chosen_path`.
     fn validate(
         &self,
         out: &Path,
+        chosen_path: &Path,
         grids: &[AlgorithmGrid],
         run_options: &dyn Fn(PathBuf) -> RunOptions,
         observer: &dyn TuneObserver,
     ) -> Result<Chosen> {
         observer.phase_started(Phase::Validation, grids, Shard::ALL);
-        let chosen_path = out.join("chosen.json");
         let mut chosen = Chosen::new();
         for g in grids {
             if g.is_empty() {
@@ -662,7 +662,7 @@ impl<'a> Tune<'a> {
                 },
             );
         }
-        write_json(&chosen_path, &chosen)?;
+        write_json(chosen_path, &chosen)?;
         observer.chosen(&chosen);
         Ok(chosen)
     }

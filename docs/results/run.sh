@@ -28,6 +28,8 @@ STUDY=(
   "garnet-random-paper|experiment garnet-random --preset paper"
   # the paper's Garnets with random trajectories on 20 of the 100 datasets (a fifth of the time)
   "garnet-random-20|experiment garnet-random --preset paper --datasets 20"
+  # RCAL and the two classifiers on all 100 datasets (SCIRL and RE are 90% of the whole)
+  "garnet-random-classifiers|experiment garnet-random --preset paper --algorithms rcal,boosted,tree"
   # the number of weak learners (figures 4b, 6a): a rounds sweep costs one 100-round fit
   "highway-rounds|experiment highway --preset paper --he 20 --algorithms rcal,boosted,tree --sweep rounds=$ROUNDS"
   "highway-random-rounds|experiment highway-random --preset paper --he 20 --algorithms rcal,boosted,tree --sweep rounds=$ROUNDS"
@@ -57,6 +59,8 @@ STUDY=(
   "tune-garnet-random|tune garnet-random --preset paper --validation-datasets 2"
   # the same tuning tested on 20 of the 100 datasets (its validation phase is the one above)
   "tune-garnet-random-20|tune garnet-random --preset paper --validation-datasets 2 --datasets 20"
+  # the same tuning of RCAL and the two classifiers, tested on all 100 datasets
+  "tune-garnet-random-classifiers|tune garnet-random --preset paper --validation-datasets 2 --algorithms rcal,boosted,tree"
 )
 
 list() {

@@ -409,6 +409,125 @@ fn an_interrupted_or_sharded_tuning_gives_the_same_choice_and_test_summary() {
     assert!(!kept.join("validation").exists());
 }
 
+/// The `t` of every finished run of `dir`, by (algorithm, `H_E`, dataset).
+fn ts_by_run(dir: &Path) -> BTreeMap<(String, u64, u64), f64> {
+    records(&dir.join("runs.jsonl"))
+        .iter()
+        .map(|r| {
+            let key = (
+                r["algorithm"].as_str().unwrap().to_string(),
+                r["h_e"].as_u64().unwrap(),
+                r["dataset"].as_u64().unwrap(),
+            );
+            (key, r["t"].as_f64().unwrap())
+        })
+        .collect()
+}
+
+#[test]
+fn choices_taken_from_another_folder_are_those_its_validation_made() {
+    let config = small_tuning();
+    let whole = common::scratch("tune-from-whole");
+    Tune::new(config.clone())
+        .run(&options(&whole), &())
+        .unwrap();
+    let chosen_text = read(&whole.join("chosen.json"));
+    let chosen: Chosen = serde_json::from_str(&chosen_text).unwrap();
+    let from = |out: &Path| TuneOptions {
+        chosen_from: Some(whole.clone()),
+        ..options(out)
+    };
+
+    // The same tuning, its choices taken from `whole`: the same choices and test summary,
+    // and no validation run.
+    let same = common::scratch("tune-from-same");
+    let o = Tune::new(config.clone()).run(&from(&same), &()).unwrap();
+    assert!(matches!(o, TuneOutcome::Done { .. }));
+    assert_eq!(read(&same.join("chosen.json")), chosen_text);
+    assert_eq!(
+        read(&same.join("test/summary.json")),
+        read(&whole.join("test/summary.json"))
+    );
+    assert!(!same.join("validation").exists());
+
+    // More test datasets and one of the two algorithms: its choice, and test runs that extend
+    // the whole tuning's (the same `t` on the datasets both have).
+    let mut subset = config.clone();
+    subset.base.datasets = 6;
+    subset.base.algorithms = vec!["boosted".into()];
+    let tune = Tune::new(subset.clone());
+    let expected: Chosen = chosen
+        .iter()
+        .filter(|(a, _)| a.as_str() == "boosted")
+        .map(|(a, c)| (a.clone(), c.clone()))
+        .collect();
+    assert!(!expected["boosted"].chosen.is_empty());
+    assert_eq!(tune.chosen_from(&whole).unwrap(), expected);
+    let out = common::scratch("tune-from-subset");
+    let o = tune.run(&from(&out), &()).unwrap();
+    let TuneOutcome::Done { test, .. } = o else {
+        panic!("{o:?}")
+    };
+    assert_eq!(test.finished_runs, 2 * 6);
+    assert!(!out.join("validation").exists());
+    let mine = ts_by_run(&out.join("test"));
+    let theirs = ts_by_run(&whole.join("test"));
+    let shared: Vec<_> = theirs
+        .iter()
+        .filter(|((a, _, _), _)| a.as_str() == "boosted")
+        .collect();
+    assert_eq!(shared.len(), 2 * 4);
+    for (key, t) in shared {
+        assert_eq!(mine[key].to_bits(), t.to_bits(), "{key:?}");
+    }
+    // Rerunning resumes (chosen.json holds the same choices); other choices there are refused.
+    tune.run(&from(&out), &()).unwrap();
+    let mut other = expected.clone();
+    other.get_mut("boosted").unwrap().chosen = serde_json::Map::new();
+    std::fs::write(
+        out.join("chosen.json"),
+        serde_json::to_string(&other).unwrap(),
+    )
+    .unwrap();
+    let e = tune.run(&from(&out), &()).unwrap_err().to_string();
+    assert!(e.contains("holds other choices"), "{e}");
+
+    // Refused, by algorithm, before anything runs: another validation size, another seed,
+    // another grid, an algorithm the folder did not tune; and a validation shard.
+    let refused = |c: TuneConfig, what: &str| {
+        let dir = common::scratch("tune-from-refused");
+        let e = Tune::new(c).run(&from(&dir), &()).unwrap_err().to_string();
+        assert!(e.contains(what), "{what}: {e}");
+        assert!(!dir.join("tune.json").exists() && !dir.join("test").exists());
+    };
+    let mut c = config.clone();
+    c.validation_datasets = 2;
+    refused(
+        c,
+        "cannot take the choice of tree: its validation experiment differs (in datasets: 3 vs 2)",
+    );
+    let mut c = config.clone();
+    c.base.seed = 7;
+    refused(c, "seed: 0 vs 7");
+    let mut c = config.clone();
+    c.grid[1] = Sweep::new("rounds", vec![json!(1), json!(6)]);
+    refused(c, "cannot take the choice of boosted: its grid there is");
+    let mut c = config.clone();
+    c.base.algorithms.push("rcal".into());
+    refused(
+        c,
+        "cannot take the choice of rcal: that folder did not tune it",
+    );
+    let dir = common::scratch("tune-from-shard");
+    let shard = TuneOptions {
+        shard: Shard::new(1, 2).unwrap(),
+        phase: Some(Phase::Validation),
+        ..from(&dir)
+    };
+    let e = Tune::new(config).run(&shard, &()).unwrap_err().to_string();
+    assert!(e.contains("no validation shard to run"), "{e}");
+}
+
 #[test]
 fn a_grid_key_of_no_algorithm_is_refused_by_name() {
     let out = common::scratch("tune-cli-refused");
@@ -490,4 +609,40 @@ fn the_command_tunes_resumes_and_prints_the_test_table() {
     assert!(again.err.contains("4 already in"), "{}", again.err);
     assert!(again.err.contains("0 to run"), "{}", again.err);
     assert_eq!(again.out, run.out);
+    // The tree alone on 3 datasets, with the choices of `t`: the dry run names the choice, the
+    // run validates nothing and tests 3 datasets.
+    let from = [
+        "tune",
+        "highway",
+        "--he",
+        "5",
+        "--datasets",
+        "3",
+        "--validation-datasets",
+        "2",
+        "--algorithms",
+        "tree",
+        "--grid",
+        "max_depth=2,null",
+        "--chosen-from",
+        "t",
+        "--out",
+        "u",
+    ];
+    let dry = common::rcal_in(&dir, &[&from[..], &["--dry-run"]].concat());
+    assert_eq!(dry.code, Some(0), "{}", dry.err);
+    let label = match &chosen["tree"]["chosen"]["max_depth"] {
+        Value::Null => "tree max_depth=null: chosen in t".to_string(),
+        v => format!("tree max_depth={v}: chosen in t"),
+    };
+    assert!(dry.out.contains(&label), "{label}: {}", dry.out);
+    assert!(dry.out.contains("validation: 0 runs"), "{}", dry.out);
+    let run = common::rcal_in(&dir, &from);
+    assert_eq!(run.code, Some(0), "{}", run.err);
+    assert!(!dir.join("u/validation").exists());
+    assert_eq!(records(&dir.join("u/test/runs.jsonl")).len(), 3);
+    assert_eq!(
+        serde_json::from_str::<Value>(&read(&dir.join("u/chosen.json"))).unwrap()["tree"],
+        chosen["tree"]
+    );
 }

@@ -51,6 +51,12 @@ pub struct TuneArgs {
     /// test once chosen.json exists, else validation; without: both phases].
     #[arg(long, value_parser = parse_phase)]
     phase: Option<Phase>,
+    /// Take the choices of the tuning folder DIR (its tune.json and chosen.json) instead of
+    /// running the validation phase: for a test on another --datasets or on a subset of its
+    /// --algorithms, whose validation experiments are the same (an algorithm whose validation
+    /// differs there is refused by name).
+    #[arg(long, value_name = "DIR")]
+    chosen_from: Option<PathBuf>,
     /// Print each algorithm's grid and the run counts, and stop.
     #[arg(long)]
     dry_run: bool,
@@ -102,6 +108,7 @@ pub fn run(args: TuneArgs, registry: &rcal::registry::Registry) -> rcal::Result<
         shard: resolve_shard(args.shard)?,
         threads: resolve_threads(args.threads)?,
         phase: args.phase,
+        chosen_from: args.chosen_from.clone(),
     };
     let tune = Tune::new(config).with_registry(registry);
     if args.dry_run {
@@ -137,9 +144,11 @@ pub fn run(args: TuneArgs, registry: &rcal::registry::Registry) -> rcal::Result<
         }
         TuneOutcome::Done { test, .. } => {
             let printed = super::print(&test.table());
-            let folders = match options.phase {
+            let folders = match (options.phase, &options.chosen_from) {
+                // the choices of another folder: no validation here
+                (_, Some(_)) => "tune.json, chosen.json, test/",
                 // the test phase alone: validation/ was not read
-                Some(Phase::Test) => "test/",
+                (Some(Phase::Test), None) => "test/",
                 _ => "tune.json, validation/ALGO/, chosen.json, test/",
             };
             eprintln!(
@@ -170,7 +179,18 @@ fn dry_run(tune: &Tune<'_>, options: &TuneOptions) -> rcal::Result<()> {
     let cells = base.num_mdps() * base.horizons.len();
     let mut text = String::new();
     let mut validation_runs = 0;
-    for g in &grids {
+    if let Some(from) = &options.chosen_from {
+        // No validation here: the choices of `from`, checked as the run would check them.
+        let chosen = tune.chosen_from(from)?;
+        for (algorithm, choice) in &chosen {
+            text.push_str(&format!(
+                "{}: chosen in {}\n",
+                point_label(algorithm, &choice.chosen),
+                from.display()
+            ));
+        }
+    }
+    for g in grids.iter().filter(|_| options.chosen_from.is_none()) {
         if g.is_empty() {
             text.push_str(&format!(
                 "{}: no grid key applies: not tuned (its defaults)\n",

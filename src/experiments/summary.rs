@@ -113,7 +113,7 @@ impl Manifest {
 }
 
 /// The fields in which two configurations differ, as `name: a vs b`.
-fn differences(a: &ExperimentConfig, b: &ExperimentConfig) -> String {
+pub(crate) fn differences(a: &ExperimentConfig, b: &ExperimentConfig) -> String {
     let (Value::Object(a), Value::Object(b)) = (
         serde_json::to_value(a).expect("serialises"),
         serde_json::to_value(b).expect("serialises"),

@@ -43,6 +43,12 @@
 //! `chosen.json`, and reads nothing of `validation/`: a folder holding only `tune.json` and
 //! `chosen.json` (those of a finished tuning, kept when its runs were not) runs its test
 //! protocol, the same as the whole tuning's.
+//!
+//! [`TuneOptions::chosen_from`] takes the choices of another tuning folder instead of running
+//! the validation phase, for the algorithms whose validation experiment is the same there
+//! ([`TuneConfig::validation_config`] does not depend on the base's `datasets` or on its other
+//! algorithms): one validation then serves a test on another number of datasets, or on a subset
+//! of the algorithms, with the choices it would have made itself.
 
 use std::collections::BTreeMap;
 use std::collections::HashSet;
@@ -131,6 +137,19 @@ impl TuneConfig {
             grid: Vec::new(),
             validation_datasets: DEFAULT_VALIDATION_DATASETS,
         }
+    }
+
+    /// The validation experiment of `grid`'s algorithm: the base with that algorithm only, its
+    /// grid as sweeps, `validation_datasets` datasets, `validation` set. It does not depend on
+    /// the base's `datasets` or on its other algorithms, so tunings that differ only in those
+    /// have the same validation experiments (see [`TuneOptions::chosen_from`]).
+    pub fn validation_config(&self, grid: &AlgorithmGrid) -> ExperimentConfig {
+        let mut c = self.base.clone();
+        c.algorithms = vec![grid.algorithm.clone()];
+        c.sweeps = grid.sweeps.clone();
+        c.datasets = self.validation_datasets;
+        c.validation = true;
+        c
     }
 }
 
@@ -318,6 +337,16 @@ pub struct TuneOptions {
     /// the validation folders (refused before `chosen.json` exists); `None` runs both phases.
     /// Default `None`.
     pub phase: Option<Phase>,
+    /// Another tuning folder whose choices to take instead of running the validation phase
+    /// (`--chosen-from DIR`): its `tune.json` and `chosen.json` are read, and each algorithm of
+    /// this tuning gets the choice made there, which is the choice this tuning's validation would
+    /// make, since its validation experiment is the same (the same grid and
+    /// [`TuneConfig::validation_config`]); an algorithm whose validation differs there, or that
+    /// is not there, is refused by name. So one validation serves test protocols that differ in
+    /// their number of datasets or their subset of the algorithms. `chosen.json` is written in
+    /// [`out`](Self::out) (one that holds other choices is refused), then the phases go on as if
+    /// the validation had run there. Default `None`.
+    pub chosen_from: Option<PathBuf>,
 }
 
 impl TuneOptions {
@@ -328,6 +357,7 @@ impl TuneOptions {
             threads: None,
             shard: Shard::ALL,
             phase: None,
+            chosen_from: None,
         }
     }
 }
@@ -494,15 +524,9 @@ impl<'a> Tune<'a> {
         Ok(grids)
     }
 
-    /// The validation experiment of `grid`'s algorithm: the base with that algorithm only, its
-    /// grid as sweeps, `validation_datasets` datasets, `validation` set.
+    /// The validation experiment of `grid`'s algorithm ([`TuneConfig::validation_config`]).
     pub fn validation_config(&self, grid: &AlgorithmGrid) -> ExperimentConfig {
-        let mut c = self.config.base.clone();
-        c.algorithms = vec![grid.algorithm.clone()];
-        c.sweeps = grid.sweeps.clone();
-        c.datasets = self.config.validation_datasets;
-        c.validation = true;
-        c
+        self.config.validation_config(grid)
     }
 
     /// The test experiment: the base with each algorithm at its chosen point.
@@ -532,6 +556,11 @@ impl<'a> Tune<'a> {
         let out = &options.out;
         std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
         let sharded = options.shard != Shard::ALL;
+        if sharded && options.chosen_from.is_some() && options.phase == Some(Phase::Validation) {
+            return Err(invalid(
+                "--chosen-from takes the choices instead of the validation phase: there is no validation shard to run".into(),
+            ));
+        }
         let needs_chosen = || {
             invalid(format!(
                 "{}: the test phase needs chosen.json: finish the validation phase first (a run without --phase, or with --phase validation, which merges its shards and chooses)",
@@ -544,8 +573,17 @@ impl<'a> Tune<'a> {
         } else {
             Some(crate::lock::FolderLock::exclusive(out)?)
         };
+        // Another folder's choices are checked before anything is written here.
+        let adopted = match &options.chosen_from {
+            Some(from) => Some((from, self.choices_from(from, &grids)?)),
+            None => None,
+        };
         self.check_manifest(out, &grids)?;
         let chosen_path = out.join("chosen.json");
+        if let Some((from, chosen)) = adopted {
+            adopt(&chosen_path, &chosen, from)?;
+            observer.chosen(&chosen);
+        }
         let run_options = |dir: PathBuf| RunOptions {
             out: dir,
             threads: options.threads,
@@ -587,7 +625,14 @@ impl<'a> Tune<'a> {
             }
             return Ok(TuneOutcome::ValidationShard(summaries));
         }
-        let chosen = if options.phase == Some(Phase::Test) {
+        let chosen = if options.chosen_from.is_some() {
+            // Chosen from another folder's validation: nothing to validate here.
+            let chosen = read_chosen(&chosen_path)?;
+            if options.phase == Some(Phase::Validation) {
+                return Ok(TuneOutcome::Chosen(chosen));
+            }
+            chosen
+        } else if options.phase == Some(Phase::Test) {
             // The test phase alone, at the settings of chosen.json (the validation folders are
             // not read: they may be gone, chosen.json and tune.json kept).
             if !chosen_path.exists() {
@@ -680,6 +725,76 @@ impl<'a> Tune<'a> {
             observer,
         };
         self.experiment(config.clone()).run(options, &relay)
+    }
+
+    /// The choices the tuning folder `from` made for this tuning's algorithms (see
+    /// [`TuneOptions::chosen_from`]), read without running or writing anything.
+    ///
+    /// Errors: an unreadable `tune.json` or `chosen.json` there, an algorithm `from` did not
+    /// tune, or whose grid or validation experiment differs there (named, with the differences).
+    pub fn chosen_from(&self, from: &Path) -> Result<Chosen> {
+        self.choices_from(from, &self.grids()?)
+    }
+
+    fn choices_from(&self, from: &Path, grids: &[AlgorithmGrid]) -> Result<Chosen> {
+        let manifest_path = from.join("tune.json");
+        let text = crate::limits::read_text(&manifest_path, crate::limits::MAX_FILE_BYTES)?;
+        let other: TuneManifest = serde_json::from_str(&text).map_err(|source| Error::Json {
+            context: manifest_path.display().to_string(),
+            source,
+        })?;
+        let mut theirs = read_chosen(&from.join("chosen.json"))?;
+        let refuse = |algorithm: &str, why: String| {
+            invalid(format!(
+                "--chosen-from {}: cannot take the choice of {algorithm}: {why}",
+                from.display()
+            ))
+        };
+        let mut chosen = Chosen::new();
+        for g in grids {
+            if g.is_empty() {
+                // Not tuned: its defaults, as a validation here would give.
+                chosen.insert(
+                    g.algorithm.clone(),
+                    Choice {
+                        chosen: Map::new(),
+                        grid: Vec::new(),
+                    },
+                );
+                continue;
+            }
+            let Some(og) = other.grids.iter().find(|o| o.algorithm == g.algorithm) else {
+                return Err(refuse(&g.algorithm, "that folder did not tune it".into()));
+            };
+            if og != g {
+                let show = |g: &AlgorithmGrid| serde_json::to_string(&g.sweeps).unwrap_or_default();
+                return Err(refuse(
+                    &g.algorithm,
+                    format!("its grid there is {}, here {}", show(og), show(g)),
+                ));
+            }
+            let (there, here) = (
+                other.tune.validation_config(og),
+                self.config.validation_config(g),
+            );
+            if there.id() != here.id() {
+                return Err(refuse(
+                    &g.algorithm,
+                    format!(
+                        "its validation experiment differs (in {})",
+                        super::summary::differences(&there, &here)
+                    ),
+                ));
+            }
+            let Some(choice) = theirs.remove(&g.algorithm) else {
+                return Err(refuse(
+                    &g.algorithm,
+                    "its chosen.json has no entry for it".into(),
+                ));
+            };
+            chosen.insert(g.algorithm.clone(), choice);
+        }
+        Ok(chosen)
     }
 
     /// Refuse a folder of another tuning; record this one in a new folder.
@@ -788,6 +903,25 @@ impl<'a> Tune<'a> {
         }
         Ok(())
     }
+}
+
+/// Write `chosen` (taken from the folder `from`) to `path`, unless `path` already holds it; a
+/// `chosen.json` with other choices is refused.
+fn adopt(path: &Path, chosen: &Chosen, from: &Path) -> Result<()> {
+    if path.exists() {
+        if read_chosen(path)? == *chosen {
+            return Ok(());
+        }
+        return Err(ExperimentError::Mismatch {
+            path: path.display().to_string(),
+            message: format!(
+                "holds other choices than those of --chosen-from {}: use another output folder (--out), or delete this one",
+                from.display()
+            ),
+        }
+        .into());
+    }
+    write_json(path, chosen)
 }
 
 /// Read `chosen.json`.

@@ -61,6 +61,8 @@ STUDY=(
   "tune-garnet-random-20|tune garnet-random --preset paper --validation-datasets 2 --datasets 20"
   # the same tuning of RCAL and the two classifiers, tested on all 100 datasets
   "tune-garnet-random-classifiers|tune garnet-random --preset paper --validation-datasets 2 --algorithms rcal,boosted,tree"
+  # SCIRL and RE at the choices of tune-garnet-random, tested on all 100 datasets (no validation)
+  "tune-garnet-random-irl|tune garnet-random --preset paper --validation-datasets 2 --algorithms scirl,re --chosen-from docs/results/tune-garnet-random"
 )
 
 list() {

@@ -42,9 +42,9 @@
 //! relative residual of [`KRYLOV_TOLERANCE`] (far below the direct solver's check), falling back
 //! to the dense LU when it does not get there within [`KRYLOV_MAX_ITERATIONS`] products. On the
 //! Garnets (about 800 features, 130 non-zeros per feature vector, `gamma = 0.99`) it needs about
-//! 70 products per LSPI iteration and is slower than the direct path (see the README), so it is
-//! not the default; it gives the same policies, and its cost grows with the non-zeros rather
-//! than with `m^3`.
+//! 70 products per LSPI iteration and is slower than the direct path (see
+//! `docs/performance.md`), so it is not the default; it gives the same policies, and its cost
+//! grows with the non-zeros rather than with `m^3`.
 //!
 //! The policy determines the system: a greedy policy seen at an earlier iteration `j` gives
 //! `w_j` again, and the iterates cycle from there. LSPI detects this and returns what the

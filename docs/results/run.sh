@@ -52,6 +52,11 @@ STUDY=(
   # local Garnets: the expert's action agrees between grid neighbours
   "garnet-local|experiment garnet --preset paper --datasets 20 --garnet centre_sigma=2"
   "garnet-random-local|experiment garnet-random --preset paper --datasets 20 --garnet centre_sigma=2"
+  # LSPI with the true reward beside SCIRL and RE: the level their LSPI step can reach on the same data
+  "highway-lspi|experiment highway --preset paper --algorithms rcal,scirl,re,lspi"
+  "highway-random-lspi|experiment highway-random --preset paper --algorithms rcal,scirl,re,lspi"
+  "garnet-lspi|experiment garnet --preset paper --datasets 20 --algorithms rcal,scirl,re,lspi"
+  "garnet-random-lspi|experiment garnet-random --preset paper --datasets 5 --algorithms rcal,scirl,re,lspi"
   # tuned settings: each algorithm at its best point of its default grid, on validation data
   "tune-highway|tune highway --preset paper"
   "tune-highway-random|tune highway-random --preset paper"

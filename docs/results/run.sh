@@ -57,6 +57,7 @@ STUDY=(
   "highway-random-lspi|experiment highway-random --preset paper --algorithms rcal,scirl,re,lspi"
   "garnet-lspi|experiment garnet --preset paper --datasets 20 --algorithms rcal,scirl,re,lspi"
   "garnet-random-lspi|experiment garnet-random --preset paper --datasets 5 --algorithms rcal,scirl,re,lspi"
+  "garnet-random-local-lspi|experiment garnet-random --preset paper --datasets 5 --garnet centre_sigma=2 --algorithms rcal,scirl,re,lspi"
   # tuned settings: each algorithm at its best point of its default grid, on validation data
   "tune-highway|tune highway --preset paper"
   "tune-highway-random|tune highway-random --preset paper"

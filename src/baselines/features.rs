@@ -89,7 +89,8 @@ pub trait StateFeatures: Send + Sync + Debug {
     fn check(&self, num_states: usize, feature_dim: usize) -> Result<(), String>;
 }
 
-/// `sum_i w[i] x_i` over sparse entries, in their order, from [`SPARSE_DOT_ZERO`].
+/// `sum_i w[i] x_i` over sparse entries, in their order, from `-0.0`, the neutral element of
+/// addition (so an empty sum is `-0.0`, and a sum of zeros is `-0.0` only when every term is).
 #[inline]
 pub fn sparse_dot(entries: &[(usize, f64)], w: &[f64]) -> f64 {
     entries

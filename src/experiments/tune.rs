@@ -210,6 +210,16 @@ pub struct Choice {
     pub grid: Vec<GridPoint>,
 }
 
+impl Choice {
+    /// The entry of an algorithm no grid key applies to: its defaults, no grid.
+    fn untuned() -> Self {
+        Choice {
+            chosen: Map::new(),
+            grid: Vec::new(),
+        }
+    }
+}
+
 /// One point of a grid and its validation score.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -580,10 +590,12 @@ impl<'a> Tune<'a> {
         };
         self.check_manifest(out, &grids)?;
         let chosen_path = out.join("chosen.json");
-        if let Some((from, chosen)) = adopted {
-            adopt(&chosen_path, &chosen, from)?;
-            observer.chosen(&chosen);
+        if let Some((from, chosen)) = &adopted {
+            adopt(&chosen_path, chosen, from)?;
+            observer.chosen(chosen);
         }
+        // Those choices are used as they are below, not read back from chosen.json.
+        let adopted = adopted.map(|(_, chosen)| chosen);
         let run_options = |dir: PathBuf| RunOptions {
             out: dir,
             threads: options.threads,
@@ -600,7 +612,10 @@ impl<'a> Tune<'a> {
                 None => chosen_path.exists(),
             };
             if test {
-                let chosen = read_chosen(&chosen_path)?;
+                let chosen = match adopted {
+                    Some(chosen) => chosen,
+                    None => read_chosen(&chosen_path)?,
+                };
                 observer.phase_started(Phase::Test, &grids, options.shard);
                 let config = self.test_config(&chosen);
                 let summary = self.run_one(
@@ -625,9 +640,8 @@ impl<'a> Tune<'a> {
             }
             return Ok(TuneOutcome::ValidationShard(summaries));
         }
-        let chosen = if options.chosen_from.is_some() {
+        let chosen = if let Some(chosen) = adopted {
             // Chosen from another folder's validation: nothing to validate here.
-            let chosen = read_chosen(&chosen_path)?;
             if options.phase == Some(Phase::Validation) {
                 return Ok(TuneOutcome::Chosen(chosen));
             }
@@ -671,13 +685,7 @@ impl<'a> Tune<'a> {
         let mut chosen = Chosen::new();
         for g in grids {
             if g.is_empty() {
-                chosen.insert(
-                    g.algorithm.clone(),
-                    Choice {
-                        chosen: Map::new(),
-                        grid: Vec::new(),
-                    },
-                );
+                chosen.insert(g.algorithm.clone(), Choice::untuned());
                 continue;
             }
             let sub = Path::new("validation").join(&g.algorithm);
@@ -754,13 +762,7 @@ impl<'a> Tune<'a> {
         for g in grids {
             if g.is_empty() {
                 // Not tuned: its defaults, as a validation here would give.
-                chosen.insert(
-                    g.algorithm.clone(),
-                    Choice {
-                        chosen: Map::new(),
-                        grid: Vec::new(),
-                    },
-                );
+                chosen.insert(g.algorithm.clone(), Choice::untuned());
                 continue;
             }
             let Some(og) = other.grids.iter().find(|o| o.algorithm == g.algorithm) else {

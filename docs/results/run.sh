@@ -4,12 +4,15 @@
 #   bash docs/results/run.sh                 # list the study's folders and their commands
 #   bash docs/results/run.sh highway-paper   # (re)run one folder (resumes), then copy its files here
 #   bash docs/results/run.sh all-highway     # every Highway folder (a few minutes on 2 cores)
+#   bash docs/results/run.sh compare         # the comparisons across folders (their runs must be there)
 #
 # The runs go to $STUDY_RUNS/NAME (default results/study/NAME, outside git: a Garnet protocol's
 # runs.jsonl is about 200 MB and its command regenerates it bit for bit); what docs/results.md
 # reads is copied to docs/results/NAME: config.json, summary.json, paired.json, table.txt and the
 # plots (for a tuning: tune.json, chosen.json and the test folder's files). Extra arguments after
-# `--` go to every command (for example `-- --threads 2` or `-- --shard 1/4`).
+# `--` go to every command (for example `-- --threads 2` or `-- --shard 1/4`). A comparison pairs
+# the series of two run folders that drew the same datasets (`rcal compare`) into
+# docs/results/compare/NAME.json and NAME.txt.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 rcal=${RCAL:-target/release/rcal}
@@ -71,9 +74,32 @@ STUDY=(
   "tune-garnet-random-irl|tune garnet-random --preset paper --validation-datasets 2 --algorithms scirl,re --chosen-from docs/results/tune-garnet-random"
 )
 
+# NAME|FIRST|SECOND: `rcal compare` of two run folders (paths under $runs)
+COMPARISONS=(
+  # tuned against untuned, dataset by dataset, at the full protocol
+  "tuned-vs-untuned-garnet-random-classifiers|tune-garnet-random-classifiers/test|garnet-random-classifiers"
+  "tuned-vs-untuned-garnet-random-irl|tune-garnet-random-irl/test|garnet-random-paper"
+  # every tuned algorithm against every other, at the full protocol
+  "tuned-classifiers-vs-tuned-irl-garnet-random|tune-garnet-random-classifiers/test|tune-garnet-random-irl/test"
+)
+
 list() {
   for entry in "${STUDY[@]}"; do
     printf '%-24s rcal %s --out %s/%s\n' "${entry%%|*}" "${entry#*|}" "$runs" "${entry%%|*}"
+  done
+  for entry in "${COMPARISONS[@]}"; do
+    IFS='|' read -r n first second <<<"$entry"
+    printf 'compare: %s  rcal compare %s/%s %s/%s --out docs/results/compare/%s.json\n' \
+      "$n" "$runs" "$first" "$runs" "$second" "$n"
+  done
+}
+
+compare_all() {
+  mkdir -p docs/results/compare
+  for entry in "${COMPARISONS[@]}"; do
+    IFS='|' read -r n first second <<<"$entry"
+    "$rcal" compare "$runs/$first" "$runs/$second" --out "docs/results/compare/$n.json" \
+      >"docs/results/compare/$n.txt"
   done
 }
 
@@ -115,6 +141,7 @@ for name in "${names[@]}"; do
         n=${entry%%|*}
         case $n in highway-*|tune-highway*) run "$n" "$@" ;; esac
       done ;;
+    compare) compare_all ;;
     *) run "$name" "$@" ;;
   esac
 done

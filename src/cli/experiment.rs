@@ -1,4 +1,5 @@
-//! `rcal experiment ...` and `rcal summarize ...`: a thin layer over [`rcal::experiments`].
+//! `rcal experiment ...`, `rcal summarize ...` and `rcal compare ...`: a thin layer over
+//! [`rcal::experiments`].
 
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
@@ -133,6 +134,20 @@ pub struct SummarizeArgs {
     /// shard (I/N) each belongs to, to rerun just those.
     #[arg(long)]
     shards: Option<usize>,
+}
+
+/// `rcal compare` arguments.
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// The experiment folder whose series come first (with its runs.jsonl).
+    first: PathBuf,
+    /// The experiment folder whose series come second; its configuration must draw the same
+    /// datasets (it may differ in algorithms, overrides, sweeps, H_E grid, datasets, Garnets).
+    second: PathBuf,
+    /// Also write the comparison as JSON to this file (an existing file that is not a
+    /// comparison is refused).
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 /// `--shard`: a given shard, or the Slurm array task's.
@@ -464,6 +479,19 @@ pub fn summarize(args: SummarizeArgs) -> rcal::Result<()> {
         out.display()
     );
     report_missing(&summary, args.shards);
+    Ok(())
+}
+
+/// `rcal compare`.
+pub fn compare(args: CompareArgs) -> rcal::Result<()> {
+    let comparison = experiments::compare(&args.first, &args.second)?;
+    if let Some(out) = &args.out {
+        comparison.save(out)?;
+    }
+    super::print(&comparison.table())?;
+    if let Some(out) = &args.out {
+        eprintln!("wrote {}", out.display());
+    }
     Ok(())
 }
 

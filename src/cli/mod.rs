@@ -60,6 +60,10 @@ enum Command {
     /// Merge the runs of experiment folders (the shards of one configuration) into one summary,
     /// table and plots (with the `plot` feature).
     Summarize(experiment::SummarizeArgs),
+    /// Pair the series of two experiment folders that drew the same datasets (a tuned run and an
+    /// untuned one, an algorithm run in a folder of its own): T(first) - T(second), dataset by
+    /// dataset, at every H_E both have.
+    Compare(experiment::CompareArgs),
     /// The built-in environments (Highway, structured Garnets): export them, describe them.
     #[command(subcommand)]
     Env(env::EnvCommand),
@@ -99,6 +103,7 @@ where
         Command::Experiment(a) => experiment::run(*a, &registry),
         Command::Tune(a) => tune::run(*a, &registry),
         Command::Summarize(a) => experiment::summarize(a),
+        Command::Compare(a) => experiment::compare(a),
         Command::Env(c) => env::run(c),
         Command::Demos(a) => demos::run(a),
         Command::Fit(a) => fit::run_fit(*a, &registry),

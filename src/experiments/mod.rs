@@ -113,6 +113,7 @@
 //! - B. Piot, M. Geist, O. Pietquin. Boosted and reward-regularized classification for
 //!   apprenticeship learning. In *Proc. of AAMAS*, 2014. Section 5.
 
+mod compare;
 mod config;
 mod environment;
 mod paired;
@@ -124,6 +125,9 @@ mod slurm;
 mod summary;
 pub mod tune;
 
+pub use compare::{
+    Compared, ComparedFolder, Comparison, NOT_DATA_FIELDS, compare, data_differences,
+};
 pub use config::{
     DEFAULT_ALGORITHMS, EnvironmentSource, ExperimentConfig, ExperimentKind, GARNET_HORIZONS,
     HIGHWAY_HORIZONS, Preset, Shard, Sweep, parse_assignment, parse_value,

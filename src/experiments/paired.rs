@@ -14,7 +14,7 @@ use super::records::RunRecord;
 use super::summary::{Manifest, mean_std};
 
 /// `T` by `(garnet, dataset)`.
-type ByDataset = BTreeMap<(Option<usize>, usize), f64>;
+pub(crate) type ByDataset = BTreeMap<(Option<usize>, usize), f64>;
 
 /// One pair of series at one `H_E`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -54,43 +54,16 @@ impl Paired {
     /// counts once).
     pub fn from_records(manifest: &Manifest, records: &[RunRecord]) -> Self {
         let labels: Vec<String> = manifest.series.iter().map(|s| s.label()).collect();
-        // (series, h_e) -> (garnet, dataset) -> T
-        let mut cells: HashMap<(String, usize), ByDataset> = HashMap::new();
-        for r in records {
-            if let Some(t) = r.t {
-                let label = super::plan::Series {
-                    algorithm: r.algorithm.clone(),
-                    sweep: r.sweep.clone(),
-                }
-                .label();
-                cells
-                    .entry((label, r.h_e))
-                    .or_default()
-                    .insert((r.garnet, r.dataset), t);
-            }
-        }
-        let empty = BTreeMap::new();
+        let cells = by_cell(records);
         let mut pairs = Vec::new();
         for (i, first) in labels.iter().enumerate() {
             for second in &labels[i + 1..] {
                 for &h_e in &manifest.config.horizons {
-                    let a = cells.get(&(first.clone(), h_e)).unwrap_or(&empty);
-                    let b = cells.get(&(second.clone(), h_e)).unwrap_or(&empty);
-                    let diffs: Vec<f64> = a
-                        .iter()
-                        .filter_map(|(k, ta)| b.get(k).map(|tb| ta - tb))
-                        .collect();
-                    let (mean_diff, std) = mean_std(&diffs);
-                    pairs.push(PairedRow {
-                        first: first.clone(),
-                        second: second.clone(),
+                    pairs.push(pair(
+                        (first, cell(&cells, first, h_e)),
+                        (second, cell(&cells, second, h_e)),
                         h_e,
-                        datasets: diffs.len(),
-                        mean_diff,
-                        sem_diff: std.map(|s| s / (diffs.len() as f64).sqrt()),
-                        first_better: diffs.iter().filter(|&&d| d < 0.0).count(),
-                        second_better: diffs.iter().filter(|&&d| d > 0.0).count(),
-                    });
+                    ));
                 }
             }
         }
@@ -99,6 +72,61 @@ impl Paired {
             config_id: manifest.config_id.clone(),
             pairs,
         }
+    }
+}
+
+/// The successful runs of `records` by series label and `H_E`, then by `(garnet, dataset)` (a
+/// run present twice counts once).
+pub(crate) fn by_cell(records: &[RunRecord]) -> HashMap<(String, usize), ByDataset> {
+    let mut cells: HashMap<(String, usize), ByDataset> = HashMap::new();
+    for r in records {
+        if let Some(t) = r.t {
+            let label = super::plan::Series {
+                algorithm: r.algorithm.clone(),
+                sweep: r.sweep.clone(),
+            }
+            .label();
+            cells
+                .entry((label, r.h_e))
+                .or_default()
+                .insert((r.garnet, r.dataset), t);
+        }
+    }
+    cells
+}
+
+static EMPTY: ByDataset = BTreeMap::new();
+
+/// The cell of `label` at `h_e` in `cells` (empty when it has no successful run).
+pub(crate) fn cell<'c>(
+    cells: &'c HashMap<(String, usize), ByDataset>,
+    label: &str,
+    h_e: usize,
+) -> &'c ByDataset {
+    cells.get(&(label.to_string(), h_e)).unwrap_or(&EMPTY)
+}
+
+/// The paired row of `first` against `second` (each a label and its cell) at `h_e`, over the
+/// datasets both ran successfully, in `(garnet, dataset)` order.
+pub(crate) fn pair(
+    (first, a): (&str, &ByDataset),
+    (second, b): (&str, &ByDataset),
+    h_e: usize,
+) -> PairedRow {
+    let diffs: Vec<f64> = a
+        .iter()
+        .filter_map(|(k, ta)| b.get(k).map(|tb| ta - tb))
+        .collect();
+    let (mean_diff, std) = mean_std(&diffs);
+    PairedRow {
+        first: first.to_string(),
+        second: second.to_string(),
+        h_e,
+        datasets: diffs.len(),
+        mean_diff,
+        sem_diff: std.map(|s| s / (diffs.len() as f64).sqrt()),
+        first_better: diffs.iter().filter(|&&d| d < 0.0).count(),
+        second_better: diffs.iter().filter(|&&d| d > 0.0).count(),
     }
 }
 

@@ -483,25 +483,7 @@ pub fn summarize(dirs: &[PathBuf], out: &Path) -> Result<Summary> {
                 first.display()
             ),
         )?;
-        let path = dir.join("runs.jsonl");
-        let file = records::read(&path)?;
-        if let Some(r) = file
-            .records
-            .iter()
-            .find(|r| r.config_id != manifest.config_id)
-        {
-            return Err(ExperimentError::Mismatch {
-                path: path.display().to_string(),
-                message: format!(
-                    "holds a run of config {} (run {}), not {}: refusing to mix them",
-                    r.config_id,
-                    r.identity(),
-                    manifest.config_id
-                ),
-            }
-            .into());
-        }
-        records.extend(file.records);
+        records.extend(read_runs(dir, &manifest)?);
     }
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let _held = locks;
@@ -515,7 +497,31 @@ pub fn summarize(dirs: &[PathBuf], out: &Path) -> Result<Summary> {
     write_outputs(out, &manifest, &records)
 }
 
-fn same_dir(a: &Path, b: &Path) -> bool {
+/// The records of `dir/runs.jsonl` (none when it does not exist), refused when one of them is
+/// not of `manifest`'s configuration.
+pub(crate) fn read_runs(dir: &Path, manifest: &Manifest) -> Result<Vec<RunRecord>> {
+    let path = dir.join("runs.jsonl");
+    let file = records::read(&path)?;
+    if let Some(r) = file
+        .records
+        .iter()
+        .find(|r| r.config_id != manifest.config_id)
+    {
+        return Err(ExperimentError::Mismatch {
+            path: path.display().to_string(),
+            message: format!(
+                "holds a run of config {} (run {}), not {}: refusing to mix them",
+                r.config_id,
+                r.identity(),
+                manifest.config_id
+            ),
+        }
+        .into());
+    }
+    Ok(file.records)
+}
+
+pub(crate) fn same_dir(a: &Path, b: &Path) -> bool {
     match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
         (Ok(x), Ok(y)) => x == y,
         _ => a == b,

@@ -79,6 +79,7 @@ COMPARISONS=(
   # tuned against untuned, dataset by dataset, at the full protocol
   "tuned-vs-untuned-highway|tune-highway/test|highway-paper"
   "tuned-vs-untuned-highway-random|tune-highway-random/test|highway-random-paper"
+  "tuned-vs-untuned-garnet|tune-garnet/test|garnet-paper"
   "tuned-vs-untuned-garnet-random-classifiers|tune-garnet-random-classifiers/test|garnet-random-classifiers"
   "tuned-vs-untuned-garnet-random-irl|tune-garnet-random-irl/test|garnet-random-paper"
   # every tuned algorithm against every other, at the full protocol

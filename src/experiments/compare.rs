@@ -10,7 +10,8 @@
 //! at every `H_E` both have, over the `(garnet, dataset)` both ran successfully, with the
 //! statistics of `paired.json` ([`PairedRow`]). Configurations whose data differ (another
 //! seed, experiment, number of expert or random trajectories, discount, Garnet generator, MDP
-//! file or environment, or validation against test datasets) are refused, naming the fields.
+//! (its content, not the path it was read from) or environment, or validation against test
+//! datasets) are refused, naming the fields.
 
 use std::path::Path;
 
@@ -37,12 +38,17 @@ pub const NOT_DATA_FIELDS: [&str; 7] = [
 ];
 
 /// The fields other than [`NOT_DATA_FIELDS`] in which `a` and `b` differ, as `name: a vs b`
-/// (empty when their runs at the same coordinates see the same datasets).
+/// (empty when their runs at the same coordinates see the same datasets). The `mdp`
+/// experiment's MDPs are compared by content (hash and sizes), not by the file's path.
 pub fn data_differences(a: &ExperimentConfig, b: &ExperimentConfig) -> Vec<String> {
-    let (Value::Object(a), Value::Object(b)) = (
-        serde_json::to_value(a).expect("a configuration serialises"),
-        serde_json::to_value(b).expect("a configuration serialises"),
-    ) else {
+    let value = |c: &ExperimentConfig| {
+        let mut c = c.clone();
+        if let Some(m) = &mut c.mdp {
+            m.path = None;
+        }
+        serde_json::to_value(c).expect("a configuration serialises")
+    };
+    let (Value::Object(a), Value::Object(b)) = (value(a), value(b)) else {
         unreachable!("a configuration is an object")
     };
     let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
@@ -311,6 +317,21 @@ mod tests {
                 "validation: absent vs true".to_string(),
             ]
         );
+        // One MDP read from two paths is the same data; another MDP is not.
+        let mut m = ExperimentConfig::preset(ExperimentKind::Mdp, Preset::Quick);
+        m.mdp = Some(crate::experiments::MdpSource {
+            hash: "00000000000000aa".into(),
+            num_states: 3,
+            num_actions: 2,
+            path: Some("here/m.json".into()),
+        });
+        let mut moved = m.clone();
+        moved.mdp.as_mut().unwrap().path = Some("there/m.json".into());
+        assert!(data_differences(&m, &moved).is_empty());
+        moved.mdp.as_mut().unwrap().hash = "00000000000000bb".into();
+        let d = data_differences(&m, &moved);
+        assert_eq!(d.len(), 1, "{d:?}");
+        assert!(d[0].starts_with("mdp: ") && d[0].contains("bb"), "{d:?}");
         let highway = ExperimentConfig::preset(ExperimentKind::HighwayRandom, Preset::Quick);
         let d = data_differences(&a, &highway);
         assert!(

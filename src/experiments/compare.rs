@@ -22,7 +22,7 @@ use super::ExperimentError;
 use super::config::ExperimentConfig;
 use super::paired::{PairedRow, by_cell, cell, pair};
 use super::records::RunRecord;
-use super::summary::{Manifest, Summary, read_runs, same_dir, write_json};
+use super::summary::{Manifest, Summary, aligned, read_runs, same_dir, write_json};
 use crate::error::Result;
 
 /// The fields of an [`ExperimentConfig`] that do not change the datasets of a run: two
@@ -194,9 +194,6 @@ impl Comparison {
                 p.datasets.to_string(),
             ]);
         }
-        let widths: Vec<usize> = (0..rows[0].len())
-            .map(|c| rows.iter().map(|r| r[c].len()).max().unwrap_or(0))
-            .collect();
         let mut out = format!(
             "paired T(first) - T(second), lower is better; first: {} (config {}, {} of {} runs), second: {} (config {}, {} of {} runs)\n",
             self.first.folder,
@@ -208,15 +205,7 @@ impl Comparison {
             self.second.finished_runs,
             self.second.expected_runs,
         );
-        for r in rows {
-            let cells: Vec<String> = r
-                .iter()
-                .zip(&widths)
-                .map(|(c, &w)| format!("{c:<w$}"))
-                .collect();
-            out.push_str(cells.join("  ").trim_end());
-            out.push('\n');
-        }
+        out.push_str(&aligned(&rows));
         out
     }
 

@@ -384,22 +384,12 @@ impl<'a> Experiment<'a> {
         }
         let runs_path = out.join("runs.jsonl");
         let existing = records::read(&runs_path)?;
-        if let Some(r) = existing
-            .records
-            .iter()
-            .find(|r| r.config_id != manifest.config_id)
-        {
-            return Err(ExperimentError::Mismatch {
-                path: runs_path.display().to_string(),
-                message: format!(
-                    "holds a run of config {} (run {}), not {}: use another output folder",
-                    r.config_id,
-                    r.identity(),
-                    manifest.config_id
-                ),
-            }
-            .into());
-        }
+        super::summary::refuse_foreign_runs(
+            &runs_path,
+            &existing.records,
+            &manifest,
+            "use another output folder",
+        )?;
         for r in &existing.records {
             manifest
                 .check_member(r)

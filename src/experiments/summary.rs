@@ -300,9 +300,6 @@ impl Summary {
             }
             rows.push(row);
         }
-        let widths: Vec<usize> = (0..rows[0].len())
-            .map(|c| rows.iter().map(|r| r[c].len()).max().unwrap_or(0))
-            .collect();
         let mut out = format!(
             "{}: T (0 = the expert, lower is better), mean +- std over the runs of each cell; {} of {} runs{}\n",
             self.experiment,
@@ -314,15 +311,7 @@ impl Summary {
                 ""
             }
         );
-        for row in &rows {
-            let line: Vec<String> = row
-                .iter()
-                .zip(&widths)
-                .map(|(c, &w)| format!("{c:<w$}"))
-                .collect();
-            out.push_str(line.join("  ").trim_end());
-            out.push('\n');
-        }
+        out.push_str(&aligned(&rows));
         if any_failed {
             out.push_str(&format!(
                 "* some runs failed ({} in all): see `error` in runs.jsonl\n",
@@ -331,6 +320,32 @@ impl Summary {
         }
         out
     }
+}
+
+/// `rows` as text, one line each, every column left-aligned to its widest cell and two spaces
+/// apart (no trailing spaces).
+pub(crate) fn aligned(rows: &[Vec<String>]) -> String {
+    let columns = rows.iter().map(Vec::len).max().unwrap_or(0);
+    let widths: Vec<usize> = (0..columns)
+        .map(|c| {
+            rows.iter()
+                .filter_map(|r| r.get(c))
+                .map(String::len)
+                .max()
+                .unwrap_or(0)
+        })
+        .collect();
+    let mut out = String::new();
+    for row in rows {
+        let line: Vec<String> = row
+            .iter()
+            .zip(&widths)
+            .map(|(c, &w)| format!("{c:<w$}"))
+            .collect();
+        out.push_str(line.join("  ").trim_end());
+        out.push('\n');
+    }
+    out
 }
 
 /// Each run once, by identity: a successful record wins over failed ones (a retried run), the
@@ -502,23 +517,31 @@ pub fn summarize(dirs: &[PathBuf], out: &Path) -> Result<Summary> {
 pub(crate) fn read_runs(dir: &Path, manifest: &Manifest) -> Result<Vec<RunRecord>> {
     let path = dir.join("runs.jsonl");
     let file = records::read(&path)?;
-    if let Some(r) = file
-        .records
-        .iter()
-        .find(|r| r.config_id != manifest.config_id)
-    {
-        return Err(ExperimentError::Mismatch {
+    refuse_foreign_runs(&path, &file.records, manifest, "refusing to mix them")?;
+    Ok(file.records)
+}
+
+/// Refuse `records` (read from `path`) when one of them is of another configuration than
+/// `manifest`'s, naming it and ending the message with `advice`.
+pub(crate) fn refuse_foreign_runs(
+    path: &Path,
+    records: &[RunRecord],
+    manifest: &Manifest,
+    advice: &str,
+) -> Result<()> {
+    match records.iter().find(|r| r.config_id != manifest.config_id) {
+        None => Ok(()),
+        Some(r) => Err(ExperimentError::Mismatch {
             path: path.display().to_string(),
             message: format!(
-                "holds a run of config {} (run {}), not {}: refusing to mix them",
+                "holds a run of config {} (run {}), not {}: {advice}",
                 r.config_id,
                 r.identity(),
                 manifest.config_id
             ),
         }
-        .into());
+        .into()),
     }
-    Ok(file.records)
 }
 
 pub(crate) fn same_dir(a: &Path, b: &Path) -> bool {

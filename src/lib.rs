@@ -51,6 +51,7 @@ pub mod environment;
 pub mod error;
 pub mod evaluation;
 pub mod experiments;
+pub(crate) mod grid;
 pub mod learners;
 pub mod limits;
 pub mod lock;

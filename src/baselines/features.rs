@@ -25,6 +25,8 @@ use std::fmt::Debug;
 use ndarray::ArrayView2;
 use serde::{Deserialize, Serialize};
 
+use crate::grid::Grid;
+
 /// Gaussian feature values below this are dropped (relative to the kernel's maximum, 1).
 pub const DEFAULT_CUTOFF: f64 = 1e-12;
 
@@ -409,6 +411,34 @@ impl Dictionary {
         }
     }
 
+    /// [`group_dot`](Self::group_dot) at every row `r` of `grid` (rows of
+    /// [`state_dim`](Self::state_dim) features), bit for bit, into `out[r * stride]`: centre
+    /// by centre in order, each adding its term to the rows within its cutoff (found by
+    /// [`Grid::for_each_within`], with the same squared distances), so each row's sum takes
+    /// the same terms in the same order as a scan of every centre, at the cost of the rows
+    /// near each centre only.
+    pub(crate) fn group_dots_grid(
+        &self,
+        group: usize,
+        grid: &Grid,
+        w: &[f64],
+        out: &mut [f64],
+        stride: usize,
+    ) {
+        let d = self.state_dim;
+        debug_assert_eq!(grid.values.len(), d);
+        let rows: usize = grid.values.iter().map(Vec::len).product();
+        for r in 0..rows {
+            out[r * stride] = SPARSE_DOT_ZERO;
+        }
+        let table = &*NEG_EXP;
+        for (c, &wk) in self.coords[group].chunks_exact(d).zip(w) {
+            grid.for_each_within(c, self.radius2, |r, d2| {
+                out[r * stride] += neg_exp(d2, table) * wk;
+            });
+        }
+    }
+
     /// Call `f(l, position in the group, kernel value)` for the centres of `group` within the
     /// cutoff of each point `xs[l]`: centre by centre in order, and the points in order at each
     /// centre (so each point sees its centres in order).
@@ -564,8 +594,10 @@ impl Features for GaussianPairs {
             *o = self.dictionary.group_dot(a, features, &weights[offset..]);
         }
     }
-    /// Four states at a time; a group whose weights are all zero (the weights of a zero reward)
-    /// by [`Dictionary::group_zero_dot`]. Bit for bit the sums of [`dots`](Features::dots).
+    /// Grid states (every combination of the coordinates' values, in row-major order: the
+    /// Garnets') by [`Dictionary::group_dots_grid`], other states four at a time; a group whose
+    /// weights are all zero (the weights of a zero reward) by [`Dictionary::group_zero_dot`].
+    /// Bit for bit the sums of [`dots`](Features::dots).
     fn dots_all(&self, state_features: ArrayView2<'_, f64>, weights: &[f64], out: &mut [f64]) {
         let n = state_features.nrows();
         let na = out.len() / n.max(1);
@@ -581,6 +613,23 @@ impl Features for GaussianPairs {
                 group.iter().all(|w| *w == 0.0)
             })
             .collect();
+        // Grid states (the Garnets'): each centre visits the states within its cutoff
+        if d == self.dictionary.state_dim()
+            && let Some(grid) = Grid::of(x, n, d, d)
+        {
+            for (a, &offset) in offsets.iter().enumerate() {
+                let w = &weights[offset..];
+                if zero[a] {
+                    for s in 0..n {
+                        out[s * na + a] = self.dictionary.group_zero_dot(a, row(s), w);
+                    }
+                } else {
+                    self.dictionary
+                        .group_dots_grid(a, &grid, w, &mut out[a..], na);
+                }
+            }
+            return;
+        }
         let mut s = 0;
         while s + DOT_LANES <= n {
             let xs: [&[f64]; DOT_LANES] = std::array::from_fn(|l| row(s + l));
@@ -766,6 +815,61 @@ mod tests {
                         expected.to_bits(),
                         "d = {d}, x = {x:?}, a = {a}"
                     );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn grid_states_are_scored_centre_by_centre_bit_for_bit() {
+        // every state of a grid (the Garnets' states), centres on and off it, weights of both
+        // signs with zeros, and a group of zero weights: `dots_all` (by the centres' balls)
+        // against `dots` state by state, bit for bit, at three cutoffs
+        for (d, width, step) in [(1, 12, 1.0), (2, 6, 1.0), (3, 5, 0.5), (5, 3, 1.0)] {
+            for cutoff in [1e-12, 1e-3, 0.0] {
+                let mut dict = Dictionary::new(d, 3, cutoff).unwrap();
+                for j in 0..40 {
+                    let c: Vec<f64> = (0..d)
+                        .map(|i| {
+                            ((j * 7 + i * 3) % (width + 2)) as f64 * step - 0.75 * (j % 2) as f64
+                        })
+                        .collect();
+                    dict.push(j % 3, &c).unwrap();
+                }
+                let features = GaussianPairs { dictionary: dict };
+                let offset2 = features.dictionary.group_offset(2);
+                let weights: Vec<f64> = (0..40usize)
+                    .map(|j| match (j >= offset2, j % 5) {
+                        (true, k) => {
+                            if k % 2 == 0 {
+                                -0.0
+                            } else {
+                                0.0
+                            }
+                        }
+                        (false, 0) => 0.0,
+                        (false, 1) => -0.0,
+                        (false, k) => (k as f64 - 2.7) * 1.3f64.powi(j as i32 % 7),
+                    })
+                    .collect();
+                let n = width.pow(d as u32);
+                let states = ndarray::Array2::from_shape_fn((n, d), |(s, i)| {
+                    ((s / width.pow((d - 1 - i) as u32)) % width) as f64 * step
+                });
+                let flat = states.as_slice().unwrap();
+                assert!(Grid::of(flat, n, d, d).is_some(), "d = {d}: a grid");
+                let mut all = vec![f64::NAN; n * 3];
+                features.dots_all(states.view(), &weights, &mut all);
+                for s in 0..n {
+                    let mut one = [0.0; 3];
+                    features.dots(s, states.row(s).as_slice().unwrap(), &weights, &mut one);
+                    for a in 0..3 {
+                        assert_eq!(
+                            all[s * 3 + a].to_bits(),
+                            one[a].to_bits(),
+                            "d = {d}, cutoff = {cutoff}, s = {s}, a = {a}"
+                        );
+                    }
                 }
             }
         }

@@ -7,6 +7,7 @@ use ndarray::ArrayView2;
 use serde::{Deserialize, Serialize};
 
 use super::partition::stable_partition;
+use crate::grid::Grid;
 use crate::learners::LearnerError;
 
 /// A value a leaf can hold, checked when a tree is built from its parts or loaded.
@@ -132,111 +133,6 @@ struct Flat {
     feature: u32,
     left: u32,
     right: u32,
-}
-
-/// Rows that are a full grid in row-major order: row `r` is the point whose position in column
-/// `c` is `(r / strides[c]) % values[c].len()`, the last column fastest.
-#[derive(Debug, Clone, PartialEq)]
-struct Grid {
-    /// Per column, its distinct values, increasing.
-    values: Vec<Vec<f64>>,
-    /// Per column, the distance in rows between consecutive positions.
-    strides: Vec<usize>,
-}
-
-impl Grid {
-    /// The grid of the first `d` columns of the `n` rows of `features` (row-major, `stride`
-    /// values per row), or `None` when they are not one (`n` below 2 or `d` zero included). One
-    /// pass over the rows.
-    fn of(features: &[f64], n: usize, stride: usize, d: usize) -> Option<Grid> {
-        if d == 0 || n < 2 {
-            return None;
-        }
-        let row = |r: usize| &features[r * stride..r * stride + d];
-        let first = row(0);
-        let mut values = vec![Vec::new(); d];
-        let mut strides = vec![0; d];
-        let mut step = 1usize;
-        for c in (0..d).rev() {
-            // column c's values, at the rows where the later columns are back at their first
-            // values and the earlier ones have not moved yet
-            let mut v = vec![first[c]];
-            let mut r = step;
-            while r < n && row(r)[..c] == first[..c] {
-                let x = row(r)[c];
-                // increasing (NaN fails)
-                if x.partial_cmp(&v[v.len() - 1]) != Some(std::cmp::Ordering::Greater) {
-                    return None;
-                }
-                v.push(x);
-                r += step;
-            }
-            strides[c] = step;
-            step = step.checked_mul(v.len())?;
-            values[c] = v;
-        }
-        if step != n {
-            return None;
-        }
-        // every row is the grid point of its index: run by run of the last column (an
-        // odometer over the other columns' positions)
-        let last = d - 1;
-        let mut at = vec![0usize; last];
-        let mut lead = vec![0.0; last];
-        for run in 0..n / values[last].len() {
-            for c in 0..last {
-                lead[c] = values[c][at[c]];
-            }
-            let first = run * values[last].len();
-            for (j, &v) in values[last].iter().enumerate() {
-                let x = row(first + j);
-                if x[last] != v || x[..last] != lead[..] {
-                    return None;
-                }
-            }
-            for c in (0..last).rev() {
-                at[c] += 1;
-                if at[c] < values[c].len() {
-                    break;
-                }
-                at[c] = 0;
-            }
-        }
-        Some(Grid { values, strides })
-    }
-
-    /// Call `f(r)` for the rows of the box `bounds` (`[lo, hi)` position ranges, two per
-    /// column), each once; `index` is scratch of one entry per column.
-    fn for_each_row(&self, bounds: &[usize], index: &mut [usize], mut f: impl FnMut(usize)) {
-        let d = self.values.len();
-        if (0..d).any(|c| bounds[2 * c] >= bounds[2 * c + 1]) {
-            return;
-        }
-        for c in 0..d {
-            index[c] = bounds[2 * c];
-        }
-        let last = d - 1;
-        let (lo, hi) = (bounds[2 * last], bounds[2 * last + 1]);
-        loop {
-            let base: usize = (0..last).map(|c| index[c] * self.strides[c]).sum();
-            for r in base + lo..base + hi {
-                f(r);
-            }
-            // the next combination of the other columns' positions
-            let mut c = last;
-            loop {
-                if c == 0 {
-                    return;
-                }
-                c -= 1;
-                index[c] += 1;
-                if index[c] < bounds[2 * c + 1] {
-                    break;
-                }
-                index[c] = bounds[2 * c];
-            }
-        }
-    }
 }
 
 #[derive(Deserialize)]
@@ -721,86 +617,6 @@ impl<V> Tree<V> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The row-major grid of `values` (one list per column), `extra` constant columns after.
-    fn grid_rows(values: &[Vec<f64>], extra: usize) -> Vec<f64> {
-        let mut rows = vec![vec![]];
-        for v in values {
-            rows = rows
-                .into_iter()
-                .flat_map(|p: Vec<f64>| {
-                    v.iter().map(move |&x| {
-                        let mut q = p.clone();
-                        q.push(x);
-                        q
-                    })
-                })
-                .collect();
-        }
-        rows.into_iter()
-            .flat_map(|mut r| {
-                r.extend(std::iter::repeat_n(7.0, extra));
-                r
-            })
-            .collect()
-    }
-
-    #[test]
-    fn grids_are_recognised_and_nothing_else() {
-        let values = vec![vec![-1.5, 0.0, 2.0], vec![3.0], vec![0.25, 0.5, 4.0, 9.0]];
-        let x = grid_rows(&values, 0);
-        let grid = Grid::of(&x, 12, 3, 3).expect("a grid");
-        assert_eq!(grid.values, values);
-        assert_eq!(grid.strides, vec![4, 4, 1]);
-        // the first two columns of wider rows
-        let wide = grid_rows(&values[..2], 2);
-        let g = Grid::of(&wide, 3, 4, 2).expect("a grid of two columns");
-        assert_eq!(g.values, values[..2].to_vec());
-        // not grids: a row missing, a row repeated, two rows swapped, a decreasing column, a
-        // NaN, one row, no columns
-        assert_eq!(Grid::of(&x[..33], 11, 3, 3), None);
-        let mut repeated = x.clone();
-        repeated.extend_from_slice(&x[33..]);
-        assert_eq!(Grid::of(&repeated, 13, 3, 3), None);
-        let mut swapped = x.clone();
-        for i in 0..3 {
-            swapped.swap(3 + i, 6 + i);
-        }
-        assert_eq!(Grid::of(&swapped, 12, 3, 3), None);
-        let down = grid_rows(&[vec![2.0, 1.0], vec![0.0, 1.0]], 0);
-        assert_eq!(Grid::of(&down, 4, 2, 2), None);
-        let mut nan = x.clone();
-        nan[7] = f64::NAN;
-        assert_eq!(Grid::of(&nan, 12, 3, 3), None);
-        assert_eq!(Grid::of(&x[..3], 1, 3, 3), None);
-        assert_eq!(Grid::of(&x, 12, 3, 0), None);
-    }
-
-    #[test]
-    fn a_box_visits_each_of_its_rows_once() {
-        let values = vec![
-            vec![0.0, 1.0, 2.0],
-            vec![0.0, 1.0],
-            vec![0.0, 1.0, 2.0, 3.0],
-        ];
-        let x = grid_rows(&values, 0);
-        let grid = Grid::of(&x, 24, 3, 3).unwrap();
-        let mut index = vec![0; 3];
-        let bounds = [1, 3, 0, 2, 1, 3];
-        let mut seen = Vec::new();
-        grid.for_each_row(&bounds, &mut index, |r| seen.push(r));
-        let expected: Vec<usize> = (0..24)
-            .filter(|&r| {
-                let p = &x[3 * r..3 * r + 3];
-                (1.0..=2.0).contains(&p[0]) && (1.0..=2.0).contains(&p[2])
-            })
-            .collect();
-        assert_eq!(seen, expected);
-        // an empty range visits nothing
-        let mut none = 0;
-        grid.for_each_row(&[1, 1, 0, 2, 0, 4], &mut index, |_| none += 1);
-        assert_eq!(none, 0);
-    }
 
     #[test]
     fn depth_and_leaves_are_counted() {

@@ -173,48 +173,87 @@ impl Ald {
     }
 
     /// Offer `points` of `group` in order: the same as [`offer`](Self::offer) on each in turn,
-    /// bit for bit (the same points kept, the same factor), [`BATCH`] points at a time.
+    /// bit for bit (the same points kept, the same factor), a batch of points at a time.
     /// Returns how many were kept.
     ///
     /// A point's residual is a forward substitution against the factor of the kept points,
-    /// whose additions form one dependency chain per point; [`BATCH`] points substituted
-    /// together keep [`BATCH`] chains in flight, each summing its own terms in the same order
-    /// as [`offer`](Self::offer). A point kept inside a batch adds one row to the factor, which
-    /// the later points of the batch take in exactly as a lone offer would.
+    /// whose additions form one dependency chain per point; the points of a batch, substituted
+    /// together, keep one chain each in flight, each summing its own terms in the same order as
+    /// [`offer`](Self::offer). A point kept inside a batch adds one row to the factor, which the
+    /// later points of the batch take in at once, as a lone offer would. A batch holds
+    /// [`BATCH`] points, or [`WIDE_BATCH`] on a CPU with AVX-512 (checked at run time), whose
+    /// vector registers hold 8 of the chains each: separate multiplications and additions in
+    /// either case, so the results do not depend on the CPU.
     pub fn offer_all(&mut self, group: usize, points: &[Vec<f64>]) -> Result<usize> {
         for x in points {
             self.check_point(group, x)?;
         }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F, checked just above.
+            return unsafe { self.offer_wide(group, points) };
+        }
+        self.offer_batches::<BATCH>(group, points)
+    }
+
+    /// [`offer_batches`](Self::offer_batches) of [`WIDE_BATCH`] points, compiled for AVX-512.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn offer_wide(&mut self, group: usize, points: &[Vec<f64>]) -> Result<usize> {
+        self.offer_batches::<WIDE_BATCH>(group, points)
+    }
+
+    /// [`offer_all`](Self::offer_all) of checked points, `B` points a batch.
+    #[inline(always)]
+    fn offer_batches<const B: usize>(
+        &mut self,
+        group: usize,
+        points: &[Vec<f64>],
+    ) -> Result<usize> {
         let mut kept = 0;
-        for batch in points.chunks(BATCH) {
+        // the lanes' `c = L^{-1} k_D(x)`, interleaved: entry `c` of lane `p` at `c * B + p`
+        let mut sol = Vec::new();
+        for batch in points.chunks(B) {
             let base = self.dictionary.group_len(group);
             let mut lanes: Vec<Lane> = batch
                 .iter()
                 .map(|x| {
-                    let mut kernels = Vec::new();
-                    self.dictionary.group_kernels(group, x, &mut kernels);
-                    Lane::new(&kernels, base)
-                })
-                .collect();
-            substitute(&self.factors[group], &mut lanes, base);
-            for (x, lane) in batch.iter().zip(&mut lanes) {
-                let n = self.dictionary.group_len(group);
-                if n > base {
-                    // the rows the batch's kept points added, as a lone offer meets them
                     self.kernels.clear();
                     self.dictionary.group_kernels(group, x, &mut self.kernels);
-                    lane.extend(&self.factors[group], &self.kernels, base, n);
+                    Lane::new(&self.kernels, base)
+                })
+                .collect();
+            sol.clear();
+            sol.resize((base + batch.len()) * B, 0.0);
+            substitute::<B>(&self.factors[group], &mut lanes, &mut sol, 0..base);
+            for p in 0..batch.len() {
+                let n = self.dictionary.group_len(group);
+                let delta = lanes[p].residual();
+                if delta <= self.nu {
+                    continue;
                 }
-                let delta = lane.residual();
-                if delta > self.nu {
-                    self.dictionary
-                        .push(group, x)
-                        .map_err(BaselineError::Features)?;
-                    let l = &mut self.factors[group];
-                    l.extend_from_slice(&lane.solved);
-                    l.push(delta.sqrt());
-                    kept += 1;
+                self.dictionary
+                    .push(group, &batch[p])
+                    .map_err(BaselineError::Features)?;
+                let l = &mut self.factors[group];
+                l.extend((0..n).map(|c| sol[c * B + p]));
+                l.push(delta.sqrt());
+                kept += 1;
+                // the later points meet the new centre `n`: its kernel value, then row `n`
+                for (lane, x) in lanes[p + 1..].iter_mut().zip(&batch[p + 1..]) {
+                    let v = self.dictionary.kernel(group, x, n);
+                    lane.dense.push(v.unwrap_or(0.0));
+                    if lane.first.is_none() && v.is_some() {
+                        lane.first = Some(n);
+                    }
                 }
+                substitute_later::<B>(
+                    &self.factors[group],
+                    &mut lanes[p + 1..],
+                    p + 1,
+                    &mut sol,
+                    n,
+                );
             }
         }
         Ok(kept)
@@ -239,14 +278,17 @@ impl Ald {
 /// Points substituted together by [`Ald::offer_all`].
 pub const BATCH: usize = 8;
 
-/// One point of a batch of [`Ald::offer_all`]: what [`Ald::solve`] keeps for it.
+/// Points substituted together by [`Ald::offer_all`] on a CPU with AVX-512: four vector
+/// registers of chains.
+pub const WIDE_BATCH: usize = 32;
+
+/// One point of a batch of [`Ald::offer_all`]: what [`Ald::solve`] keeps for it, but its
+/// `c = L^{-1} k_D(x)`, which the batch keeps interleaved.
 struct Lane {
     /// The kernel values against the kept points (0 below the cutoff).
     dense: Vec<f64>,
     /// The index of its first non-zero kernel value (`None`: none yet, the residual is 1).
     first: Option<usize>,
-    /// `c = L^{-1} k_D(x)` so far (0 before `first`).
-    solved: Vec<f64>,
     /// `||c||^2` so far, summed in row order from `first`.
     norm2: f64,
 }
@@ -261,7 +303,6 @@ impl Lane {
         Lane {
             dense,
             first: kernels.first().map(|k| k.0),
-            solved: vec![0.0; n],
             norm2: 0.0,
         }
     }
@@ -272,32 +313,6 @@ impl Lane {
             Some(_) => 1.0 - self.norm2,
             None => 1.0,
         }
-    }
-
-    /// Take in rows `from..to` of the factor `l` (the points kept since the lane was
-    /// substituted), with the point's kernel values `kernels` against all `to` kept points.
-    fn extend(&mut self, l: &[f64], kernels: &[(usize, f64)], from: usize, to: usize) {
-        self.dense.resize(to, 0.0);
-        for &(k, v) in kernels.iter().filter(|k| k.0 >= from) {
-            self.dense[k] = v;
-        }
-        if self.first.is_none() {
-            // its first non-zero kernel value, if any, is against a point kept since
-            self.first = kernels.first().map(|k| k.0);
-        }
-        self.solved.resize(to, 0.0);
-        let Some(first) = self.first else {
-            return;
-        };
-        // exactly the loop of `Ald::solve` over these rows
-        forward_rows(
-            l,
-            &self.dense,
-            &mut self.solved,
-            first,
-            from.max(first)..to,
-            &mut self.norm2,
-        );
     }
 }
 
@@ -326,45 +341,56 @@ fn forward_rows(
     }
 }
 
-/// The forward substitution of [`Ald::solve`] for every lane over rows `0..n` of the packed
-/// factor `l`, the lanes' sums interleaved: lane `p`'s dot product at row `i` adds the terms
-/// `c = first_p..i` in increasing `c`, as `Ald::solve` does. The terms below `first_p` that the
-/// shared loop also visits are products with `solved = 0`, exact zeros, which change a sum only
+/// The forward substitution of [`Ald::solve`] over rows `rows` of the packed factor `l` for
+/// every lane, into the interleaved solutions `sol` (lane `p`'s entry `c` at `c * B + p`),
+/// the lanes' sums interleaved: lane `p`'s dot product at row `i` adds the terms `c =
+/// first_p..i` in increasing `c`, as `Ald::solve` does. The terms below `first_p` that the
+/// shared loop also visits are products with `sol = 0`, exact zeros, which change a sum only
 /// when every term is zero, and then only the sign of that zero, which no result sees
 /// (`k - (+-0) = k`).
-fn substitute(l: &[f64], lanes: &mut [Lane], n: usize) {
+#[inline(always)]
+fn substitute<const B: usize>(
+    l: &[f64],
+    lanes: &mut [Lane],
+    sol: &mut [f64],
+    rows: std::ops::Range<usize>,
+) {
+    substitute_later::<B>(l, lanes, 0, sol, rows.start);
+    for i in rows.start + 1..rows.end {
+        substitute_later::<B>(l, lanes, 0, sol, i);
+    }
+}
+
+/// Row `i` of [`substitute`] for the lanes `lanes`, the lanes `from..` of the batch.
+#[inline(always)]
+fn substitute_later<const B: usize>(
+    l: &[f64],
+    lanes: &mut [Lane],
+    from: usize,
+    sol: &mut [f64],
+    i: usize,
+) {
     let Some(lo) = lanes.iter().filter_map(|p| p.first).min() else {
         return;
     };
-    let b = lanes.len();
-    // the lanes' `solved`, interleaved: entry `c` of lane `p` at `c * BATCH + p`
-    let mut sol = vec![0.0; n * BATCH];
-    let firsts: Vec<usize> = lanes
-        .iter()
-        .map(|p| p.first.unwrap_or(usize::MAX))
-        .collect();
-    for i in lo..n {
-        let row = &l[i * (i + 1) / 2..(i + 1) * (i + 2) / 2];
-        // `Sum for f64` starts from -0.0
-        let mut acc = [-0.0f64; BATCH];
-        for (c, &r) in row.iter().enumerate().take(i).skip(lo) {
-            let s = &sol[c * BATCH..(c + 1) * BATCH];
-            for p in 0..BATCH {
-                acc[p] += r * s[p];
-            }
-        }
-        for p in 0..b {
-            if i >= firsts[p] {
-                let lane = &mut lanes[p];
-                let c = (lane.dense[i] - acc[p]) / row[i];
-                sol[i * BATCH + p] = c;
-                lane.norm2 += c * c;
-            }
+    if i < lo {
+        return;
+    }
+    let row = &l[i * (i + 1) / 2..(i + 1) * (i + 2) / 2];
+    // `Sum for f64` starts from -0.0
+    let mut acc = [-0.0f64; B];
+    for (c, &r) in row.iter().enumerate().take(i).skip(lo) {
+        let s: &[f64; B] = sol[c * B..(c + 1) * B].try_into().expect("B entries a row");
+        for p in 0..B {
+            acc[p] += r * s[p];
         }
     }
-    for (p, lane) in lanes.iter_mut().enumerate() {
-        for c in 0..n {
-            lane.solved[c] = sol[c * BATCH + p];
+    for (k, lane) in lanes.iter_mut().enumerate() {
+        let p = from + k;
+        if lane.first.is_some_and(|f| i >= f) {
+            let c = (lane.dense[i] - acc[p]) / row[i];
+            sol[i * B + p] = c;
+            lane.norm2 += c * c;
         }
     }
 }
@@ -375,6 +401,10 @@ fn row(features: &ArrayView2<'_, f64>, s: usize) -> Vec<f64> {
 
 /// The Gaussian state-action features of the ALD dictionary over the de-duplicated
 /// `(s_j, a_j)` of `D_P`, scanned in order (expert transitions first).
+///
+/// The actions' dictionaries are independent, so each action's points are offered together
+/// ([`Ald::offer_all`]), in their order in `D_P`: the same dictionary as offering every point
+/// in turn, bit for bit.
 pub fn ald_pairs(
     features: ArrayView2<'_, f64>,
     num_actions: usize,
@@ -383,10 +413,20 @@ pub fn ald_pairs(
 ) -> Result<GaussianPairs> {
     let mut ald = Ald::new(features.ncols(), num_actions, params)?;
     let mut seen = HashSet::new();
+    let mut by_action = vec![Vec::new(); num_actions];
     for t in demos.dynamics() {
         if seen.insert((t.state, t.action)) {
-            ald.offer(t.action, &row(&features, t.state))?;
+            match by_action.get_mut(t.action) {
+                Some(points) => points.push(row(&features, t.state)),
+                // the error of an action out of range
+                None => {
+                    ald.offer(t.action, &row(&features, t.state))?;
+                }
+            }
         }
+    }
+    for (a, points) in by_action.iter().enumerate() {
+        ald.offer_all(a, points)?;
     }
     Ok(GaussianPairs {
         dictionary: ald.finish(),
@@ -491,16 +531,25 @@ mod tests {
             for x in &points {
                 kept_one += usize::from(one.offer(0, x).unwrap().1);
             }
-            let mut all = Ald::new(2, 1, &params).unwrap();
-            let kept_all = all.offer_all(0, &points).unwrap();
-            assert_eq!(kept_all, kept_one, "case {case}");
             assert!(
                 kept_one > 1 && kept_one < n || n < 10,
                 "case {case}: {kept_one} of {n}"
             );
             let bits = |a: &Ald| a.factors[0].iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&all), bits(&one), "case {case}");
-            assert_eq!(all.finish(), one.finish(), "case {case}");
+            // this CPU's batches, then both batch sizes whatever the CPU
+            type Offer = fn(&mut Ald, &[Vec<f64>]) -> usize;
+            let batched: [Offer; 3] = [
+                |a, p| a.offer_all(0, p).unwrap(),
+                |a, p| a.offer_batches::<BATCH>(0, p).unwrap(),
+                |a, p| a.offer_batches::<WIDE_BATCH>(0, p).unwrap(),
+            ];
+            for (way, offer) in batched.iter().enumerate() {
+                let mut all = Ald::new(2, 1, &params).unwrap();
+                let kept_all = offer(&mut all, &points);
+                assert_eq!(kept_all, kept_one, "case {case}, way {way}");
+                assert_eq!(bits(&all), bits(&one), "case {case}, way {way}");
+                assert_eq!(all.finish(), one.dictionary, "case {case}, way {way}");
+            }
         }
         // a bad point is refused before any is offered
         let mut ald = Ald::new(2, 1, &AldParams::default()).unwrap();
@@ -509,6 +558,47 @@ mod tests {
             .unwrap_err();
         assert!(e.to_string().contains("not finite"), "{e}");
         assert!(ald.is_empty());
+    }
+
+    /// `ald_pairs` (each action's points together) against one offer at a time in the order
+    /// of `D_P`: the same dictionary; an action out of range is refused by name.
+    #[test]
+    fn pair_features_are_those_of_offering_each_point_in_turn() {
+        use crate::data::Transition;
+        let mut rng = seeded(5);
+        // 60 states on a 2-d grid of spacing 0.5, repeated (state, action) pairs included
+        let features = ndarray::Array2::from_shape_fn((60, 2), |(s, i)| {
+            0.5 * if i == 0 { s / 10 } else { s % 10 } as f64
+        });
+        let transition = |i: usize, state: usize, action: usize| Transition {
+            trajectory: i,
+            step: 0,
+            state,
+            action,
+            next_state: (state + 1) % 60,
+        };
+        let expert: Vec<Transition> = (0..40)
+            .map(|i| transition(i, rng.random_range(0..60), rng.random_range(0..3)))
+            .collect();
+        let extra: Vec<Transition> = (0..150)
+            .map(|i| transition(40 + i, rng.random_range(0..60), rng.random_range(0..3)))
+            .collect();
+        let demos = Demonstrations::new(expert, extra).unwrap();
+        let params = AldParams::default();
+        let got = ald_pairs(features.view(), 3, &demos, &params).unwrap();
+        let mut one = Ald::new(2, 3, &params).unwrap();
+        let mut seen = HashSet::new();
+        for t in demos.dynamics() {
+            if seen.insert((t.state, t.action)) {
+                one.offer(t.action, features.row(t.state).as_slice().unwrap())
+                    .unwrap();
+            }
+        }
+        let expected = one.finish();
+        assert!((0..3).all(|a| expected.group_len(a) > 5), "{expected:?}");
+        assert_eq!(got.dictionary, expected);
+        let e = ald_pairs(features.view(), 2, &demos, &params).unwrap_err();
+        assert!(e.to_string().contains("group 2 is out of range"), "{e}");
     }
 
     #[test]

@@ -447,18 +447,44 @@ impl Dictionary {
         &self,
         group: usize,
         xs: &[&[f64]; L],
+        f: impl FnMut(usize, usize, f64),
+    ) {
+        self.kernels_of(&self.coords[group], self.counts[group], xs, f);
+    }
+
+    /// The kernel value `k(x, c_k)` of the centre `k` of `group` when it is within the cutoff
+    /// of `x`, bit for bit the value [`group_kernels`](Self::group_kernels) gives it. `k` is
+    /// below [`group_len`](Self::group_len).
+    pub(crate) fn kernel(&self, group: usize, x: &[f64], k: usize) -> Option<f64> {
+        let d = self.state_dim;
+        let mut value = None;
+        self.kernels_of(
+            &self.coords[group][k * d..(k + 1) * d],
+            1,
+            &[x],
+            |_, _, v| value = Some(v),
+        );
+        value
+    }
+
+    /// [`for_each_kernel`](Self::for_each_kernel) over the `count` centres of `coords`.
+    #[inline]
+    fn kernels_of<const L: usize>(
+        &self,
+        coords: &[f64],
+        count: usize,
+        xs: &[&[f64]; L],
         mut f: impl FnMut(usize, usize, f64),
     ) {
         let d = self.state_dim;
         let r2 = self.radius2;
         if d == 0 {
-            for k in 0..self.counts[group] {
+            for k in 0..count {
                 (0..L).for_each(|l| f(l, k, 1.0));
             }
             return;
         }
         let table = &*NEG_EXP;
-        let coords = &self.coords[group];
         // the Garnets have 2 to 5 state features: a loop of known length, without branches
         let f = &mut f;
         match (d, xs.iter().all(|x| x.len() == d)) {

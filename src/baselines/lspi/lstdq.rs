@@ -230,15 +230,14 @@ fn add_outer_batch(a: &mut Mat<f64>, batch: &[Outer<'_>], scale: f64, scratch: &
     if sparse_cost <= dense_cost {
         return sparse(a);
     }
-    // `X^T` and `Y^T`, one column per pair: each vector written in one column, in order
-    let xt = densify(batch.iter().map(|o| o.0), batch.len(), &rows, scratch);
-    let yt = densify(batch.iter().map(|o| o.1), batch.len(), &cols, scratch);
+    let x = densify(batch.iter().map(|o| o.0), batch.len(), &rows, scratch);
+    let y = densify(batch.iter().map(|o| o.1), batch.len(), &cols, scratch);
     let mut c = Mat::<f64>::zeros(rows.len(), cols.len());
     matmul(
         c.as_mut(),
         Accum::Replace,
-        xt.as_ref(),
-        yt.transpose(),
+        x.transpose(),
+        y.as_ref(),
         scale,
         Par::Seq,
     );
@@ -286,8 +285,7 @@ fn union_support<'a>(
     idx
 }
 
-/// The `n` sparse vectors as the columns of a dense `idx.len() x n` matrix over the support
-/// `idx` (column-major: each vector's entries are written in its own column).
+/// The sparse vectors as the rows of a dense `n x idx.len()` matrix over the support `idx`.
 fn densify<'a>(
     vectors: impl Iterator<Item = &'a [(usize, f64)]>,
     n: usize,
@@ -297,11 +295,10 @@ fn densify<'a>(
     for (k, &i) in idx.iter().enumerate() {
         scratch[i] = k;
     }
-    let mut x = Mat::<f64>::zeros(idx.len(), n);
+    let mut x = Mat::<f64>::zeros(n, idx.len());
     for (r, v) in vectors.enumerate() {
-        let col = x.col_as_slice_mut(r);
         for &(i, val) in v {
-            col[scratch[i]] = val;
+            x[(r, scratch[i])] = val;
         }
     }
     for &i in idx {

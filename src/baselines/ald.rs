@@ -355,8 +355,7 @@ fn substitute<const B: usize>(
     sol: &mut [f64],
     rows: std::ops::Range<usize>,
 ) {
-    substitute_later::<B>(l, lanes, 0, sol, rows.start);
-    for i in rows.start + 1..rows.end {
+    for i in rows {
         substitute_later::<B>(l, lanes, 0, sol, i);
     }
 }

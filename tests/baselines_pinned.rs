@@ -191,8 +191,8 @@ fn cost_of_the_pinned_runs() {
 }
 
 /// The fits of one dataset sharing a memo (as the experiment runner gives them) score every
-/// pair exactly as fits on their own: SCIRL computes the Gaussian features and LSPI's first
-/// factorisation, RE and LSPI with the true reward read both.
+/// pair exactly as fits on their own: SCIRL computes the Gaussian features, LSPI's transitions
+/// and its first factorisation, RE and LSPI with the true reward read them.
 #[test]
 fn fits_sharing_a_memo_give_the_same_scores_bit_for_bit() {
     let config = ExperimentConfig::preset(ExperimentKind::GarnetRandom, Preset::Paper);
@@ -217,8 +217,9 @@ fn fits_sharing_a_memo_give_the_same_scores_bit_for_bit() {
                 .all(|(a, b)| a.to_bits() == b.to_bits()),
             "{name}"
         );
-        // the features and the first factorisation, computed by SCIRL, read by the others
-        assert_eq!(memo.len(), 2, "{name}");
-        assert_eq!(memo.hits(), 2 * i, "{name}");
+        // the features, LSPI's transitions and its first factorisation, computed by SCIRL,
+        // read by the others
+        assert_eq!(memo.len(), 3, "{name}");
+        assert_eq!(memo.hits(), 3 * i, "{name}");
     }
 }

@@ -3,6 +3,7 @@
 //! outer products of the samples whose greedy next action changed.
 
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, Par};
@@ -13,8 +14,25 @@ use crate::baselines::BaselineError;
 use crate::baselines::features::Features;
 use crate::error::Result;
 
-/// The LSTDQ system restricted to the active features, with the sparse feature vectors cached.
+/// The LSTDQ system restricted to the active features, with the sparse feature vectors cached:
+/// its [`Transitions`] (read through `Deref`) and `b`.
 pub(super) struct System {
+    transitions: Arc<Transitions>,
+    /// `b = sum_j phi(s_j, a_j) r_j`, in active indices.
+    pub(super) b: Vec<f64>,
+}
+
+impl std::ops::Deref for System {
+    type Target = Transitions;
+    fn deref(&self) -> &Transitions {
+        &self.transitions
+    }
+}
+
+/// What the LSTDQ system takes from the samples' transitions `(s, a, s')` and the features, not
+/// from the rewards: fits on the same transitions with other rewards (SCIRL's and RE's LSPI on
+/// one dataset) share it through a memo.
+pub(super) struct Transitions {
     /// Active features.
     pub(super) m: usize,
     /// `phi(s_j, a_j)` in active indices.
@@ -32,8 +50,6 @@ pub(super) struct System {
     pub(super) sample_ids: Vec<usize>,
     /// The action of each sample.
     pub(super) actions: Vec<usize>,
-    /// `b = sum_j phi(s_j, a_j) r_j`, in active indices.
-    pub(super) b: Vec<f64>,
     /// The feature index of each active index, increasing.
     pub(super) active: Vec<usize>,
 }
@@ -48,6 +64,34 @@ impl System {
         num_actions: usize,
         samples: &[Sample],
     ) -> Result<System> {
+        let transitions =
+            Transitions::assemble(lspi, features, state_features, num_actions, samples)?;
+        Ok(System::with_rewards(Arc::new(transitions), samples))
+    }
+
+    /// The system of `transitions` (assembled from `samples`, maybe by another fit) with the
+    /// rewards of `samples`.
+    pub(super) fn with_rewards(transitions: Arc<Transitions>, samples: &[Sample]) -> System {
+        let mut b = vec![0.0; transitions.m];
+        for (p, s) in transitions.phi.iter().zip(samples) {
+            for &(i, v) in p {
+                b[i] += v * s.reward;
+            }
+        }
+        System { transitions, b }
+    }
+}
+
+impl Transitions {
+    /// The transitions' part of the system of `samples` with `features` (see
+    /// [`System::assemble`]).
+    pub(super) fn assemble(
+        lspi: &Lspi,
+        features: &dyn Features,
+        state_features: ArrayView2<'_, f64>,
+        num_actions: usize,
+        samples: &[Sample],
+    ) -> Result<Transitions> {
         let dim = features.dim();
         let row = |s: usize| -> Vec<f64> { state_features.row(s).to_vec() };
         let mut buf = Vec::new();
@@ -94,13 +138,7 @@ impl System {
             out
         };
         let m = active.len();
-        let mut b = vec![0.0; m];
         let phi: Vec<Vec<(usize, f64)>> = phi_full.iter().map(|e| to_local(e)).collect();
-        for (p, s) in phi.iter().zip(samples) {
-            for &(i, v) in p {
-                b[i] += v * s.reward;
-            }
-        }
         // next-state features once per distinct next state
         let mut slot_of = std::collections::HashMap::new();
         let mut slots = Vec::with_capacity(samples.len());
@@ -127,7 +165,7 @@ impl System {
         for (j, &k) in slots.iter().enumerate() {
             members[k].push(j);
         }
-        Ok(System {
+        Ok(Transitions {
             m,
             phi,
             next,
@@ -136,10 +174,12 @@ impl System {
             members,
             sample_ids: (0..samples.len()).collect(),
             actions: samples.iter().map(|s| s.action).collect(),
-            b,
             active,
         })
     }
+}
+
+impl System {
     /// Bring the dense `A` from the policy `old` (`usize::MAX`: not yet assembled) to `new`.
     pub(super) fn update_dense(
         &self,

@@ -78,7 +78,7 @@ use crate::error::Result;
 use crate::mdp::{Memo, MemoKey};
 use crate::params::{self, ParamError, ParamGuard};
 use krylov::Krylov;
-use lstdq::System;
+use lstdq::{System, Transitions};
 use woodbury::Dense;
 
 pub use krylov::{KRYLOV_MAX_ITERATIONS, KRYLOV_TOLERANCE};
@@ -196,12 +196,14 @@ impl Lspi {
         )
     }
 
-    /// [`Lspi::solve`], sharing its first dense factorisation through `memo` under `key`.
+    /// [`Lspi::solve`], sharing the reward-free part of its system and its first dense
+    /// factorisation through `memo` under `key`.
     ///
-    /// The first iteration's system `A + ridge I` depends on the features, the samples'
-    /// transitions `(s, a, s')`, `gamma` and `ridge`, not on the rewards (the first greedy policy
-    /// is that of `w = 0`): fits on the same transitions with different rewards (SCIRL's and
-    /// RE's LSPI on one dataset) factorise it once. `key` must identify the features and the
+    /// The samples' feature vectors (`phi(s, a)`, and `phi(s', a')` at every next state) depend
+    /// on the features and the samples' transitions `(s, a, s')`, and the first iteration's
+    /// system `A + ridge I` on those, `gamma` and `ridge`, not on the rewards (the first greedy
+    /// policy is that of `w = 0`): fits on the same transitions with different rewards (SCIRL's
+    /// and RE's LSPI on one dataset) compute them once. `key` must identify the features and the
     /// samples' transitions in order (the caller knows where they come from); `gamma` and the
     /// parameters that shape the system are added to it here. The weights are those of
     /// [`Lspi::solve`], bit for bit; only the time changes.
@@ -273,7 +275,21 @@ impl Lspi {
                 .into());
             }
         }
-        let sys = System::assemble(self, features, state_features, num_actions, samples)?;
+        // the transitions' part of the system is the same for every reward on these samples:
+        // shared through the memo when there is one
+        let sys = match &share {
+            Some((memo, key)) => {
+                let key = MemoKey {
+                    what: format!("lspi transitions {}", key.what),
+                    data: key.data.clone(),
+                };
+                let transitions = memo.get_or_try_insert(key, || {
+                    Transitions::assemble(self, features, state_features, num_actions, samples)
+                })?;
+                System::with_rewards(transitions, samples)
+            }
+            None => System::assemble(self, features, state_features, num_actions, samples)?,
+        };
         let filled = || {
             let est: usize = (0..samples.len())
                 .map(|j| {

@@ -247,7 +247,7 @@ impl Ald {
                         lane.first = Some(n);
                     }
                 }
-                substitute_later::<B>(
+                substitute_row::<B>(
                     &self.factors[group],
                     &mut lanes[p + 1..],
                     p + 1,
@@ -356,13 +356,14 @@ fn substitute<const B: usize>(
     rows: std::ops::Range<usize>,
 ) {
     for i in rows {
-        substitute_later::<B>(l, lanes, 0, sol, i);
+        substitute_row::<B>(l, lanes, 0, sol, i);
     }
 }
 
-/// Row `i` of [`substitute`] for the lanes `lanes`, the lanes `from..` of the batch.
+/// Row `i` of [`substitute`] for the lanes `lanes`, the lanes `from..` of the batch (all of
+/// them, or those after a point the batch just kept).
 #[inline(always)]
-fn substitute_later<const B: usize>(
+fn substitute_row<const B: usize>(
     l: &[f64],
     lanes: &mut [Lane],
     from: usize,

@@ -719,6 +719,31 @@ mod tests {
 
     use super::*;
 
+    /// `dots_all` at every row of `states` against `dots` state by state, bit for bit, with
+    /// `na` actions (`context` names the case).
+    fn assert_dots_all_are_dots(
+        features: &GaussianPairs,
+        states: &ndarray::Array2<f64>,
+        weights: &[f64],
+        na: usize,
+        context: &str,
+    ) {
+        let n = states.nrows();
+        let mut all = vec![f64::NAN; n * na];
+        features.dots_all(states.view(), weights, &mut all);
+        for s in 0..n {
+            let mut one = vec![0.0; na];
+            features.dots(s, states.row(s).as_slice().unwrap(), weights, &mut one);
+            for a in 0..na {
+                assert_eq!(
+                    all[s * na + a].to_bits(),
+                    one[a].to_bits(),
+                    "{context}, s = {s}, a = {a}"
+                );
+            }
+        }
+    }
+
     fn phi_of(f: &dyn Features, s: usize, x: &[f64], a: usize) -> Vec<(usize, f64)> {
         let mut out = Vec::new();
         f.phi(s, x, a, &mut out);
@@ -812,19 +837,7 @@ mod tests {
                 .collect();
             // every state of a small grid (7 rows: one batch of 4 and 3 alone), all at once
             let states = ndarray::Array2::from_shape_fn((7, d), |(s, i)| ((s * 3 + i) % 5) as f64);
-            let mut all = vec![0.0; 7 * 2];
-            features.dots_all(states.view(), &weights, &mut all);
-            for s in 0..7 {
-                let mut one = [0.0; 2];
-                features.dots(s, states.row(s).as_slice().unwrap(), &weights, &mut one);
-                for a in 0..2 {
-                    assert_eq!(
-                        all[s * 2 + a].to_bits(),
-                        one[a].to_bits(),
-                        "d = {d}, s = {s}"
-                    );
-                }
-            }
+            assert_dots_all_are_dots(&features, &states, &weights, 2, &format!("d = {d}"));
             for x in [
                 vec![0.0; d],
                 vec![3.0; d],
@@ -884,19 +897,8 @@ mod tests {
                 });
                 let flat = states.as_slice().unwrap();
                 assert!(Grid::of(flat, n, d, d).is_some(), "d = {d}: a grid");
-                let mut all = vec![f64::NAN; n * 3];
-                features.dots_all(states.view(), &weights, &mut all);
-                for s in 0..n {
-                    let mut one = [0.0; 3];
-                    features.dots(s, states.row(s).as_slice().unwrap(), &weights, &mut one);
-                    for a in 0..3 {
-                        assert_eq!(
-                            all[s * 3 + a].to_bits(),
-                            one[a].to_bits(),
-                            "d = {d}, cutoff = {cutoff}, s = {s}, a = {a}"
-                        );
-                    }
-                }
+                let context = format!("d = {d}, cutoff = {cutoff}");
+                assert_dots_all_are_dots(&features, &states, &weights, 3, &context);
             }
         }
     }

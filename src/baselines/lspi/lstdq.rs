@@ -55,8 +55,9 @@ pub(super) struct Transitions {
 }
 
 impl System {
-    /// The system of `samples` with `features`; `ridge` only decides whether an inactive
-    /// feature makes `A` singular.
+    /// The system of `samples` with `features` in one call (the tests'); `ridge` only decides
+    /// whether an inactive feature makes `A` singular.
+    #[cfg(test)]
     pub(super) fn assemble(
         lspi: &Lspi,
         features: &dyn Features,
@@ -83,8 +84,8 @@ impl System {
 }
 
 impl Transitions {
-    /// The transitions' part of the system of `samples` with `features` (see
-    /// [`System::assemble`]).
+    /// The transitions' part of the system of `samples` with `features`; `ridge` only decides
+    /// whether an inactive feature makes `A` singular (an error at `ridge = 0`).
     pub(super) fn assemble(
         lspi: &Lspi,
         features: &dyn Features,

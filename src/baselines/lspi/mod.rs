@@ -67,6 +67,8 @@ mod lstdq;
 mod sparse_lu;
 mod woodbury;
 
+use std::sync::Arc;
+
 use ndarray::ArrayView2;
 use serde::{Deserialize, Serialize};
 
@@ -174,6 +176,14 @@ pub struct LspiSolution {
     pub krylov_iterations: usize,
 }
 
+/// The memo of [`Lspi::solve_shared`] and its two keys: the system's reward-free part and the
+/// first dense factorisation.
+struct Share<'m> {
+    memo: &'m Memo,
+    transitions: MemoKey,
+    base: MemoKey,
+}
+
 impl Lspi {
     /// Run LSPI on `samples` with the features `features`; `state_features` has one row per state
     /// (the task's features), `gamma` is the discount.
@@ -218,12 +228,25 @@ impl Lspi {
         memo: &Memo,
         key: MemoKey,
     ) -> Result<LspiSolution> {
-        let key = MemoKey {
-            what: format!(
-                "lspi base {} gamma={gamma:?} ridge={:?} solver={:?}",
-                key.what, self.ridge, self.solver
-            ),
-            data: key.data,
+        let share = Share {
+            memo,
+            // the transitions depend on `ridge` only through the refusal of an unused feature
+            // at `ridge = 0`
+            transitions: MemoKey {
+                what: format!(
+                    "lspi transitions {} ridge_zero={}",
+                    key.what,
+                    self.ridge == 0.0
+                ),
+                data: key.data.clone(),
+            },
+            base: MemoKey {
+                what: format!(
+                    "lspi base {} gamma={gamma:?} ridge={:?} solver={:?}",
+                    key.what, self.ridge, self.solver
+                ),
+                data: key.data,
+            },
         };
         self.solve_capped(
             features,
@@ -232,7 +255,7 @@ impl Lspi {
             gamma,
             samples,
             KRYLOV_MAX_ITERATIONS,
-            Some((memo, key)),
+            Some(share),
         )
     }
 
@@ -247,7 +270,7 @@ impl Lspi {
         gamma: f64,
         samples: &[Sample],
         krylov_cap: usize,
-        share: Option<(&Memo, MemoKey)>,
+        share: Option<Share<'_>>,
     ) -> Result<LspiSolution> {
         self.check()?;
         params::discount("gamma", gamma)?;
@@ -277,19 +300,15 @@ impl Lspi {
         }
         // the transitions' part of the system is the same for every reward on these samples:
         // shared through the memo when there is one
-        let sys = match &share {
-            Some((memo, key)) => {
-                let key = MemoKey {
-                    what: format!("lspi transitions {}", key.what),
-                    data: key.data.clone(),
-                };
-                let transitions = memo.get_or_try_insert(key, || {
-                    Transitions::assemble(self, features, state_features, num_actions, samples)
-                })?;
-                System::with_rewards(transitions, samples)
-            }
-            None => System::assemble(self, features, state_features, num_actions, samples)?,
+        let assemble =
+            || Transitions::assemble(self, features, state_features, num_actions, samples);
+        let transitions = match &share {
+            Some(share) => share
+                .memo
+                .get_or_try_insert(share.transitions.clone(), assemble)?,
+            None => Arc::new(assemble()?),
         };
+        let sys = System::with_rewards(transitions, samples);
         let filled = || {
             let est: usize = (0..samples.len())
                 .map(|j| {
@@ -392,7 +411,7 @@ impl Lspi {
                 let share = share
                     .as_ref()
                     .filter(|_| dense_state.is_none() && !iterative);
-                let shared = share.and_then(|(memo, key)| memo.get::<Dense>(key));
+                let shared = share.and_then(|s| s.memo.get::<Dense>(&s.base));
                 match shared.filter(|base| base.at_base(&new_policy)) {
                     Some(base) => {
                         let d = dense_state.insert(base.resumed());
@@ -407,8 +426,8 @@ impl Lspi {
                         let w =
                             d.solve(&sys, &new_policy, num_actions, gamma, self.ridge, iteration)?;
                         factorisations += d.factorisations - before;
-                        if let Some((memo, key)) = share {
-                            memo.insert(key.clone(), d.resumed());
+                        if let Some(s) = share {
+                            s.memo.insert(s.base.clone(), d.resumed());
                         }
                         w
                     }

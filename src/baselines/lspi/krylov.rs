@@ -261,64 +261,12 @@ fn precondition(
 #[cfg(test)]
 mod tests {
     use faer::Mat;
-    use ndarray::Array2;
     use rand::Rng;
 
     use super::*;
-    use crate::baselines::features::{Dictionary, GaussianPairs};
-    use crate::baselines::lspi::{LinearSolver, Lspi, Sample};
+    use crate::baselines::lspi::test_problem::{NUM_ACTIONS, dense_m, problem};
+    use crate::baselines::lspi::{LinearSolver, Lspi};
     use crate::rng::seeded;
-
-    const NUM_ACTIONS: usize = 3;
-
-    /// 300 states on a 2-d grid of spacing 0.5 (so that many centres are within the kernel's
-    /// reach), Gaussian features on 60 centres per action, and 700 random samples.
-    fn problem(seed: u64) -> (Array2<f64>, GaussianPairs, Vec<Sample>) {
-        let mut rng = seeded(seed);
-        let x = Array2::from_shape_fn((300, 2), |(s, i)| {
-            0.5 * if i == 0 {
-                (s % 20) as f64
-            } else {
-                (s / 20) as f64
-            }
-        });
-        let mut d = Dictionary::new(2, NUM_ACTIONS, 1e-12).unwrap();
-        for a in 0..NUM_ACTIONS {
-            for _ in 0..60 {
-                let s = rng.random_range(0..300);
-                d.push(a, &x.row(s).to_vec()).unwrap();
-            }
-        }
-        let samples = (0..700)
-            .map(|_| Sample {
-                state: rng.random_range(0..300),
-                action: rng.random_range(0..NUM_ACTIONS),
-                next_state: rng.random_range(0..300),
-                reward: rng.random_range(-1.0..1.0),
-            })
-            .collect();
-        (x, GaussianPairs { dictionary: d }, samples)
-    }
-
-    /// `M = ridge I + sum_j phi_j (phi_j - gamma phi'_j)^T`, dense, from its definition.
-    fn dense_m(sys: &System, policy: &[usize], ridge: f64, gamma: f64) -> Mat<f64> {
-        let mut a = Mat::<f64>::zeros(sys.m, sys.m);
-        for (j, phi) in sys.phi.iter().enumerate() {
-            let next = &sys.next[sys.slots[j] * NUM_ACTIONS + policy[j]];
-            for &(p, vp) in phi {
-                for &(q, vq) in phi {
-                    a[(p, q)] += vp * vq;
-                }
-                for &(q, vq) in next {
-                    a[(p, q)] -= gamma * vp * vq;
-                }
-            }
-        }
-        for i in 0..sys.m {
-            a[(i, i)] += ridge;
-        }
-        a
-    }
 
     #[test]
     fn gmres_matches_a_dense_lu_on_a_random_system() {

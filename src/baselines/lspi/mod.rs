@@ -23,11 +23,15 @@
 //! its entries or has at most 200 rows (Gaussian features). The dense `A` is kept between
 //! iterations and updated only for the samples whose greedy next action changed, the outer
 //! products batched by (action, next action) into dense products when their supports overlap
-//! (the Gaussian features of one action are contiguous). Later iterations change `A` by a
+//! (the Gaussian features of one action are contiguous). The updates are queued and applied,
+//! in order, only when the dense `A` is read (a factorisation): the updates of the iterations
+//! after the last factorisation are never computed, and `A` has the bits it would have with
+//! every update applied at once. Later iterations change `A` by a
 //! low-rank term, so they reuse the LU factors of an earlier iteration through the Woodbury
 //! identity while the rank is at most [`WOODBURY_MAX_RANK`] of the features, and factorise
-//! afresh otherwise; every solution passes a residual check against the current `A` (a Woodbury
-//! solution that fails it is recomputed by a fresh LU). The greedy action is a function of the
+//! afresh otherwise; every solution passes a residual check against the current `A` (its
+//! queued updates applied to the solution through the sparse features; a Woodbury solution that
+//! fails the check is recomputed by a fresh LU). The greedy action is a function of the
 //! next state, so the samples that lead to one next state change together: with features of
 //! more than one non-zero (Gaussian), the update has one rank per next state whose greedy
 //! action changed (its samples' `phi` summed), at most the number of distinct next states (70 on
@@ -65,6 +69,8 @@
 mod krylov;
 mod lstdq;
 mod sparse_lu;
+#[cfg(test)]
+mod test_problem;
 mod woodbury;
 
 use std::sync::Arc;
@@ -338,8 +344,6 @@ impl Lspi {
         };
         let mut krylov_iterations = 0;
         let mut w = vec![0.0; sys.m];
-        // the greedy next action of each sample that the dense `A` was assembled for
-        let mut policy = vec![usize::MAX; samples.len()];
         let mut dense_state: Option<Dense> = None;
         let mut scores = vec![0.0; num_actions];
         let mut last_change = f64::INFINITY;
@@ -419,12 +423,11 @@ impl Lspi {
                         d.solve_at_base(&sys, self.ridge, iteration)?
                     }
                     None => {
-                        let d = dense_state
-                            .get_or_insert_with(|| Dense::new(sys.m, samples.len(), !one_hot));
-                        sys.update_dense(&mut d.a, &policy, &new_policy, num_actions, gamma);
+                        let d = dense_state.get_or_insert_with(|| {
+                            Dense::new(sys.m, samples.len(), num_actions, gamma, !one_hot)
+                        });
                         let before = d.factorisations;
-                        let w =
-                            d.solve(&sys, &new_policy, num_actions, gamma, self.ridge, iteration)?;
+                        let w = d.solve(&sys, &new_policy, self.ridge, iteration)?;
                         factorisations += d.factorisations - before;
                         if let Some(s) = share {
                             s.memo.insert(s.base.clone(), d.resumed());
@@ -436,9 +439,6 @@ impl Lspi {
                 factorisations += 1;
                 self.solve_sparse(&sys, &new_policy, num_actions, gamma, iteration)?
             };
-            if krylov.is_none() {
-                policy = new_policy;
-            }
             last_change = distance(&w_new, &w);
             w = w_new;
             if last_change < self.tolerance {

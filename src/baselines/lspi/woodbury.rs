@@ -11,9 +11,17 @@ use super::lstdq::System;
 use crate::baselines::features::sparse_dot;
 use crate::error::Result;
 
-/// The dense LSTDQ system across iterations: `A` (kept up to date), the LU factors of
-/// `M_b = A_b + ridge I` at a base iteration, and what the Woodbury identity needs to solve later
-/// systems without factorising again.
+/// The dense LSTDQ system across iterations: `A`, the LU factors of `M_b = A_b + ridge I` at a
+/// base iteration, and what the Woodbury identity needs to solve later systems without
+/// factorising again.
+///
+/// `A` is brought from one greedy policy to the next lazily: the policies of the iterations are
+/// queued, and their updates ([`System::update_dense`], one per iteration, in order) are applied
+/// only when the dense `A` is read (a factorisation, the row norm of a failed residual check).
+/// `A` then has the same bits as if each update had been applied at its iteration, and the
+/// updates of the iterations after the last factorisation, which nothing reads, are never
+/// computed. The residual check of a Woodbury solution reads `A w` as `A_mat w` plus the
+/// queued change applied to `w` through the sparse feature vectors.
 ///
 /// Between the base and the current iteration, `A` changed by `sum_{j in C} phi_j delta_j^T`,
 /// `delta_j = -gamma (phi(s'_j, pi(s'_j)) - phi(s'_j, pi_b(s'_j)))`, over the samples `C` whose
@@ -35,7 +43,15 @@ use crate::error::Result;
 /// residual check.
 #[derive(Clone)]
 pub(super) struct Dense {
-    pub(super) a: Mat<f64>,
+    /// `A` at the policy `a_policy`.
+    a: Mat<f64>,
+    /// The greedy next action of each sample that `a` was assembled for (`usize::MAX`: none).
+    a_policy: Vec<usize>,
+    /// The policies of the iterations since `a_policy`, in order: `A` is `a` with their
+    /// updates applied one after the other.
+    pending: Vec<Vec<usize>>,
+    num_actions: usize,
+    gamma: f64,
     lu: Mat<f64>,
     perm: Vec<usize>,
     perm_inv: Vec<usize>,
@@ -59,10 +75,21 @@ pub(super) struct Dense {
 pub const WOODBURY_MAX_RANK: f64 = 0.25;
 
 impl Dense {
-    /// The system of `m` features and `n` samples; `by_next_state` chooses the update's columns.
-    pub(super) fn new(m: usize, n: usize, by_next_state: bool) -> Self {
+    /// The system of `m` features and `n` samples of an MDP with `num_actions` actions, discount
+    /// `gamma`; `by_next_state` chooses the update's columns.
+    pub(super) fn new(
+        m: usize,
+        n: usize,
+        num_actions: usize,
+        gamma: f64,
+        by_next_state: bool,
+    ) -> Self {
         Dense {
             a: Mat::zeros(m, m),
+            a_policy: vec![usize::MAX; n],
+            pending: Vec::new(),
+            num_actions,
+            gamma,
             lu: Mat::zeros(m, m),
             perm: vec![0; m],
             perm_inv: vec![0; m],
@@ -104,9 +131,36 @@ impl Dense {
         );
     }
 
+    /// The policy of the current `A`.
+    fn policy(&self) -> &[usize] {
+        self.pending.last().unwrap_or(&self.a_policy)
+    }
+
+    /// Queue the update of `A` to `policy` (the greedy next action of each sample).
+    fn advance(&mut self, policy: &[usize]) {
+        if self.policy() != policy {
+            self.pending.push(policy.to_vec());
+        }
+    }
+
+    /// Apply the queued updates to the dense `A`, in order.
+    fn materialise(&mut self, sys: &System) {
+        for policy in std::mem::take(&mut self.pending) {
+            sys.update_dense(
+                &mut self.a,
+                &self.a_policy,
+                &policy,
+                self.num_actions,
+                self.gamma,
+            );
+            self.a_policy = policy;
+        }
+    }
+
     /// Factorise `M = A + ridge I` as the new base.
-    fn factorise(&mut self, ridge: f64, policy: &[usize], b: &[f64]) {
+    fn factorise(&mut self, sys: &System, ridge: f64, policy: &[usize], b: &[f64]) {
         let m = b.len();
+        self.materialise(sys);
         self.lu.copy_from(&self.a);
         for j in 0..m {
             self.lu[(j, j)] += ridge;
@@ -138,15 +192,8 @@ impl Dense {
 
     /// `(M_b + U V^T)^{-1} b` by the Woodbury identity, or `None` if its small system is
     /// singular.
-    fn woodbury(
-        &mut self,
-        sys: &System,
-        changed: &[usize],
-        policy: &[usize],
-        num_actions: usize,
-        gamma: f64,
-    ) -> Option<Vec<f64>> {
-        let m = sys.m;
+    fn woodbury(&mut self, sys: &System, changed: &[usize], policy: &[usize]) -> Option<Vec<f64>> {
+        let (m, num_actions, gamma) = (sys.m, self.num_actions, self.gamma);
         let fresh: Vec<usize> = changed
             .iter()
             .copied()
@@ -252,12 +299,13 @@ impl Dense {
         self.y = y;
         self.z.clear();
         let w = self.y.clone();
-        self.check(&w, &sys.b, ridge, iteration)?;
+        self.check(sys, &w, &sys.b, ridge, iteration)?;
         Ok(w)
     }
 
-    /// The largest absolute row sum of `A + ridge I`.
-    fn row_norm(&self, ridge: f64) -> f64 {
+    /// The largest absolute row sum of `A + ridge I` (the queued updates applied first).
+    fn row_norm(&mut self, sys: &System, ridge: f64) -> f64 {
+        self.materialise(sys);
         let m = self.a.nrows();
         let mut row_norm = vec![0.0; m];
         for j in 0..m {
@@ -269,32 +317,60 @@ impl Dense {
         row_norm.into_iter().fold(0.0f64, f64::max)
     }
 
-    /// The residual `||(A + ridge I) w - b||_inf` of a solution `w`.
-    fn residual(&self, b: &[f64], ridge: f64, w: &[f64]) -> f64 {
+    /// The residual `||(A + ridge I) w - b||_inf` of a solution `w`, for the current `A`: the
+    /// dense `a w` plus the queued change, `sum_j phi_j (e_j - gamma phi'_j)^T w` over the
+    /// samples whose greedy next action differs between `a_policy` and the current policy, with
+    /// `e_j = gamma phi(s'_j, a_policy(j))` (or `phi_j` when `a` has no policy yet) and
+    /// `phi'_j = phi(s'_j, pi(s'_j))`.
+    fn residual(&self, sys: &System, b: &[f64], ridge: f64, w: &[f64]) -> f64 {
         let aw = &self.a * ColRef::from_slice(w);
+        let mut aw: Vec<f64> = (0..b.len()).map(|i| aw[i]).collect();
+        let (old, new) = (&self.a_policy, self.policy());
+        let next = |j: usize, a: usize| &sys.next[sys.slots[j] * self.num_actions + a];
+        for (j, phi) in sys.phi.iter().enumerate() {
+            if old[j] == new[j] {
+                continue;
+            }
+            let before = if old[j] == usize::MAX {
+                sparse_dot(phi, w)
+            } else {
+                self.gamma * sparse_dot(next(j, old[j]), w)
+            };
+            let s = before - self.gamma * sparse_dot(next(j, new[j]), w);
+            for &(p, v) in phi {
+                aw[p] += s * v;
+            }
+        }
         (0..b.len())
             .map(|i| (aw[i] + ridge * w[i] - b[i]).abs())
             .fold(0.0f64, f64::max)
     }
 
     /// `Ok` when `w` solves `(A + ridge I) w = b` ([`check_solution`]).
-    fn check(&self, w: &[f64], b: &[f64], ridge: f64, iteration: usize) -> Result<()> {
-        let residual = self.residual(b, ridge, w);
-        check_solution(w, b, residual, || self.row_norm(ridge), iteration)
+    fn check(
+        &mut self,
+        sys: &System,
+        w: &[f64],
+        b: &[f64],
+        ridge: f64,
+        iteration: usize,
+    ) -> Result<()> {
+        let residual = self.residual(sys, b, ridge, w);
+        check_solution(w, b, residual, || self.row_norm(sys, ridge), iteration)
     }
 
-    /// Solve `(A + ridge I) w = b` for the current `A` (policy `policy`).
+    /// Solve `(A + ridge I) w = b` for `A` at the policy `policy` (the greedy next action of each
+    /// sample).
     pub(super) fn solve(
         &mut self,
         sys: &System,
         policy: &[usize],
-        num_actions: usize,
-        gamma: f64,
         ridge: f64,
         iteration: usize,
     ) -> Result<Vec<f64>> {
         let m = sys.m;
         let b = &sys.b;
+        self.advance(policy);
         if self.has_base {
             // the next states (slots), or samples, whose greedy action differs from the base's
             let units = if self.by_next_state {
@@ -309,15 +385,157 @@ impl Dense {
                 })
                 .collect();
             if (changed.len() as f64) <= WOODBURY_MAX_RANK * m as f64
-                && let Some(w) = self.woodbury(sys, &changed, policy, num_actions, gamma)
-                && self.check(&w, b, ridge, iteration).is_ok()
+                && let Some(w) = self.woodbury(sys, &changed, policy)
+                && self.check(sys, &w, b, ridge, iteration).is_ok()
             {
                 return Ok(w);
             }
         }
-        self.factorise(ridge, policy, b);
+        self.factorise(sys, ridge, policy, b);
         let w = self.y.clone();
-        self.check(&w, b, ridge, iteration)?;
+        self.check(sys, &w, b, ridge, iteration)?;
         Ok(w)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use faer::Mat;
+    use faer::prelude::Solve;
+    use rand::Rng;
+
+    use super::*;
+    use crate::baselines::lspi::Lspi;
+    use crate::baselines::lspi::test_problem::{NUM_ACTIONS, dense_m, problem};
+    use crate::rng::seeded;
+
+    const GAMMA: f64 = 0.95;
+    const RIDGE: f64 = 0.1;
+
+    /// A random greedy action per next state, then `steps` policies each changing the action of
+    /// about 5% of the next states; every policy is given per sample.
+    fn policies(sys: &System, steps: usize, seed: u64) -> Vec<Vec<usize>> {
+        let mut rng = seeded(seed);
+        let mut greedy: Vec<usize> = (0..sys.num_slots)
+            .map(|_| rng.random_range(0..NUM_ACTIONS))
+            .collect();
+        let mut out = Vec::new();
+        for _ in 0..=steps {
+            out.push(sys.slots.iter().map(|&k| greedy[k]).collect());
+            for g in &mut greedy {
+                if rng.random_bool(0.05) {
+                    *g = (*g + rng.random_range(1..NUM_ACTIONS)) % NUM_ACTIONS;
+                }
+            }
+        }
+        out
+    }
+
+    fn system(seed: u64) -> System {
+        let (x, phi, samples) = problem(seed);
+        System::assemble(&Lspi::default(), &phi, x.view(), NUM_ACTIONS, &samples).unwrap()
+    }
+
+    fn max_abs(v: impl IntoIterator<Item = f64>) -> f64 {
+        v.into_iter().fold(0.0f64, |a, x| a.max(x.abs()))
+    }
+
+    #[test]
+    fn queued_updates_give_the_bits_of_updates_applied_in_turn() {
+        let sys = system(11);
+        let n = sys.phi.len();
+        let ps = policies(&sys, 6, 12);
+        let mut eager = Mat::<f64>::zeros(sys.m, sys.m);
+        let mut before = vec![usize::MAX; n];
+        for p in &ps {
+            sys.update_dense(&mut eager, &before, p, NUM_ACTIONS, GAMMA);
+            before = p.clone();
+        }
+        // queued, applied in two goes (as a factorisation in between would)
+        let mut d = Dense::new(sys.m, n, NUM_ACTIONS, GAMMA, true);
+        for p in &ps[..3] {
+            d.advance(p);
+        }
+        d.materialise(&sys);
+        assert!(d.pending.is_empty() && d.a_policy == ps[2]);
+        for p in &ps[3..] {
+            d.advance(p);
+        }
+        assert_eq!(d.pending.len(), ps.len() - 3);
+        d.materialise(&sys);
+        for j in 0..sys.m {
+            for i in 0..sys.m {
+                assert_eq!(d.a[(i, j)].to_bits(), eager[(i, j)].to_bits(), "({i}, {j})");
+            }
+        }
+        // and that is the matrix of the last policy, from its definition
+        let m = dense_m(&sys, ps.last().unwrap(), 0.0, GAMMA);
+        let scale = max_abs((0..sys.m).flat_map(|j| m.col_as_slice(j).to_vec()));
+        for j in 0..sys.m {
+            for i in 0..sys.m {
+                assert!((d.a[(i, j)] - m[(i, j)]).abs() <= 1e-12 * scale);
+            }
+        }
+    }
+
+    #[test]
+    fn the_residual_with_queued_updates_is_that_of_the_current_matrix() {
+        let sys = system(13);
+        let n = sys.phi.len();
+        let ps = policies(&sys, 3, 14);
+        let mut d = Dense::new(sys.m, n, NUM_ACTIONS, GAMMA, true);
+        d.solve(&sys, &ps[0], RIDGE, 1).unwrap();
+        for p in &ps[1..] {
+            d.advance(p);
+        }
+        assert_eq!(d.pending.len(), 3, "the updates are queued, not applied");
+        let mut rng = seeded(15);
+        let w: Vec<f64> = (0..sys.m).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let m = dense_m(&sys, &ps[3], RIDGE, GAMMA);
+        let mw = &m * faer::ColRef::from_slice(&w);
+        let direct = max_abs((0..sys.m).map(|i| mw[i] - sys.b[i]));
+        let lazy = d.residual(&sys, &sys.b, RIDGE, &w);
+        assert!(direct > 1.0, "{direct}: a residual far from 0, to compare");
+        assert!((lazy - direct).abs() <= 1e-12 * direct, "{lazy} {direct}");
+        // the residual at the base policy itself reads `a` alone
+        let mut d0 = Dense::new(sys.m, n, NUM_ACTIONS, GAMMA, true);
+        d0.solve(&sys, &ps[0], RIDGE, 1).unwrap();
+        let m0 = dense_m(&sys, &ps[0], RIDGE, GAMMA);
+        let m0w = &m0 * faer::ColRef::from_slice(&w);
+        let direct0 = max_abs((0..sys.m).map(|i| m0w[i] - sys.b[i]));
+        let lazy0 = d0.residual(&sys, &sys.b, RIDGE, &w);
+        assert!(
+            (lazy0 - direct0).abs() <= 1e-12 * direct0,
+            "{lazy0} {direct0}"
+        );
+    }
+
+    #[test]
+    fn solves_along_policies_match_direct_lus_and_skip_the_last_updates() {
+        let sys = system(17);
+        let n = sys.phi.len();
+        let ps = policies(&sys, 8, 18);
+        let mut d = Dense::new(sys.m, n, NUM_ACTIONS, GAMMA, true);
+        for (k, p) in ps.iter().enumerate() {
+            let w = d.solve(&sys, p, RIDGE, k + 1).unwrap();
+            let m = dense_m(&sys, p, RIDGE, GAMMA);
+            let rhs = Mat::from_fn(sys.m, 1, |i, _| sys.b[i]);
+            let direct = m.partial_piv_lu().solve(&rhs);
+            let scale = max_abs((0..sys.m).map(|i| direct[(i, 0)]));
+            let diff = max_abs((0..sys.m).map(|i| w[i] - direct[(i, 0)]));
+            assert!(
+                diff <= 1e-9 * scale,
+                "policy {k}: {diff:e} against {scale:e}"
+            );
+        }
+        // some solves were Woodbury updates (fewer factorisations than solves, more than one),
+        // and the updates after the last factorisation were never applied to `A`
+        assert!(
+            d.factorisations > 1 && d.factorisations < ps.len(),
+            "{} factorisations",
+            d.factorisations
+        );
+        assert!(!d.pending.is_empty());
+        assert_eq!(d.policy(), ps.last().unwrap().as_slice());
     }
 }

@@ -29,9 +29,8 @@
 //! every update applied at once. Later iterations change `A` by a
 //! low-rank term, so they reuse the LU factors of an earlier iteration through the Woodbury
 //! identity while the rank is at most [`WOODBURY_MAX_RANK`] of the features, and factorise
-//! afresh otherwise; every solution passes a residual check against the current `A` (its
-//! queued updates applied to the solution through the sparse features; a Woodbury solution that
-//! fails the check is recomputed by a fresh LU). The greedy action is a function of the
+//! afresh otherwise; every solution passes a residual check against the current `A` (computed
+//! through the sparse features; a Woodbury solution that fails it is recomputed by a fresh LU). The greedy action is a function of the
 //! next state, so the samples that lead to one next state change together: with features of
 //! more than one non-zero (Gaussian), the update has one rank per next state whose greedy
 //! action changed (its samples' `phi` summed), at most the number of distinct next states (70 on

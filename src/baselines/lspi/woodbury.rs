@@ -4,7 +4,7 @@ use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::lu::partial_pivoting::{factor, solve as lu_solve};
 use faer::linalg::matmul::matmul;
 use faer::prelude::Solve;
-use faer::{Accum, ColMut, ColRef, Mat, MatMut, Par};
+use faer::{Accum, ColMut, Mat, MatMut, Par};
 
 use super::check_solution;
 use super::lstdq::System;
@@ -20,8 +20,8 @@ use crate::error::Result;
 /// only when the dense `A` is read (a factorisation, the row norm of a failed residual check).
 /// `A` then has the same bits as if each update had been applied at its iteration, and the
 /// updates of the iterations after the last factorisation, which nothing reads, are never
-/// computed. The residual check of a Woodbury solution reads `A w` as `A_mat w` plus the
-/// queued change applied to `w` through the sparse feature vectors.
+/// computed. The residual check reads `A w` through the sparse feature vectors, not the dense
+/// `A`.
 ///
 /// Between the base and the current iteration, `A` changed by `sum_{j in C} phi_j delta_j^T`,
 /// `delta_j = -gamma (phi(s'_j, pi(s'_j)) - phi(s'_j, pi_b(s'_j)))`, over the samples `C` whose
@@ -317,32 +317,23 @@ impl Dense {
         row_norm.into_iter().fold(0.0f64, f64::max)
     }
 
-    /// The residual `||(A + ridge I) w - b||_inf` of a solution `w`, for the current `A`: the
-    /// dense `a w` plus the queued change, `sum_j phi_j (e_j - gamma phi'_j)^T w` over the
-    /// samples whose greedy next action differs between `a_policy` and the current policy, with
-    /// `e_j = gamma phi(s'_j, a_policy(j))` (or `phi_j` when `a` has no policy yet) and
-    /// `phi'_j = phi(s'_j, pi(s'_j))`.
+    /// The residual `||(A + ridge I) w - b||_inf` of a solution `w`, for the current `A`, from
+    /// the sparse feature vectors: `A w = sum_j phi_j (phi_j - gamma phi'_j) . w`, `phi'_j =
+    /// phi(s'_j, pi(s'_j))`. That reads the samples' vectors (a few hundred entries each) rather
+    /// than the `m x m` dense `A`, and needs none of its queued updates.
     fn residual(&self, sys: &System, b: &[f64], ridge: f64, w: &[f64]) -> f64 {
-        let aw = &self.a * ColRef::from_slice(w);
-        let mut aw: Vec<f64> = (0..b.len()).map(|i| aw[i]).collect();
-        let (old, new) = (&self.a_policy, self.policy());
-        let next = |j: usize, a: usize| &sys.next[sys.slots[j] * self.num_actions + a];
+        let policy = self.policy();
+        let mut aw: Vec<f64> = w.iter().map(|&x| ridge * x).collect();
         for (j, phi) in sys.phi.iter().enumerate() {
-            if old[j] == new[j] {
-                continue;
-            }
-            let before = if old[j] == usize::MAX {
-                sparse_dot(phi, w)
-            } else {
-                self.gamma * sparse_dot(next(j, old[j]), w)
-            };
-            let s = before - self.gamma * sparse_dot(next(j, new[j]), w);
+            let next = &sys.next[sys.slots[j] * self.num_actions + policy[j]];
+            let s = sparse_dot(phi, w) - self.gamma * sparse_dot(next, w);
             for &(p, v) in phi {
                 aw[p] += s * v;
             }
         }
-        (0..b.len())
-            .map(|i| (aw[i] + ridge * w[i] - b[i]).abs())
+        aw.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
             .fold(0.0f64, f64::max)
     }
 
@@ -497,7 +488,7 @@ mod tests {
         let lazy = d.residual(&sys, &sys.b, RIDGE, &w);
         assert!(direct > 1.0, "{direct}: a residual far from 0, to compare");
         assert!((lazy - direct).abs() <= 1e-12 * direct, "{lazy} {direct}");
-        // the residual at the base policy itself reads `a` alone
+        // and at the base policy, with nothing queued
         let mut d0 = Dense::new(sys.m, n, NUM_ACTIONS, GAMMA, true);
         d0.solve(&sys, &ps[0], RIDGE, 1).unwrap();
         let m0 = dense_m(&sys, &ps[0], RIDGE, GAMMA);

@@ -26,17 +26,18 @@
 //! (the Gaussian features of one action are contiguous). The updates are queued and applied,
 //! in order, only when the dense `A` is read (a factorisation): the updates of the iterations
 //! after the last factorisation are never computed, and `A` has the bits it would have with
-//! every update applied at once. Later iterations change `A` by a
-//! low-rank term, so they reuse the LU factors of an earlier iteration through the Woodbury
-//! identity while the rank is at most [`WOODBURY_MAX_RANK`] of the features, and factorise
-//! afresh otherwise; every solution passes a residual check against the current `A` (computed
-//! through the sparse features; a Woodbury solution that fails it is recomputed by a fresh LU). The greedy action is a function of the
-//! next state, so the samples that lead to one next state change together: with features of
-//! more than one non-zero (Gaussian), the update has one rank per next state whose greedy
-//! action changed (its samples' `phi` summed), at most the number of distinct next states (70 on
-//! a 70-state Garnet, against one per changed sample before: 5 to 29 factorisations per LSPI on
-//! the Garnets became 1 to 3, with the same greedy policies). One-hot features keep one rank per
-//! changed sample, so that their results stay those of earlier versions bit for bit.
+//! each update applied at its own iteration. Later iterations change `A` by a low-rank term, so
+//! they reuse the LU factors of an earlier iteration through the Woodbury identity while the
+//! rank is at most [`WOODBURY_MAX_RANK`] of the features, and factorise afresh otherwise; every
+//! solution passes a residual check against the current `A` (computed through the sparse
+//! features; a Woodbury solution that fails it is recomputed by a fresh LU). The greedy action
+//! is a function of the next state, so the samples that lead to one next state change together:
+//! with features of more than one non-zero (Gaussian), the update has one rank per next state
+//! whose greedy action changed (its samples' `phi` summed), at most the number of distinct next
+//! states (70 on a 70-state Garnet, against one per changed sample before: 5 to 29
+//! factorisations per LSPI on the Garnets became 1 to 3, with the same greedy policies).
+//! One-hot features keep one rank per changed sample, so that their results stay those of
+//! earlier versions bit for bit.
 //!
 //! [`LinearSolver::Krylov`] (opt-in) solves each system by restarted GMRES instead, on
 //! `M P^{-1}` with `M = A + ridge I = P - gamma Phi^T Phi'_pi` and the policy-free

@@ -17,7 +17,8 @@ use crate::error::Result;
 ///
 /// `A` is brought from one greedy policy to the next lazily: the policies of the iterations are
 /// queued, and their updates ([`System::update_dense`], one per iteration, in order) are applied
-/// only when the dense `A` is read (a factorisation, the row norm of a failed residual check).
+/// only when the dense `A` is read (a factorisation, or the row norm that a residual check
+/// reads when the residual is not far below its tolerance).
 /// `A` then has the same bits as if each update had been applied at its iteration, and the
 /// updates of the iterations after the last factorisation, which nothing reads, are never
 /// computed. The residual check reads `A w` through the sparse feature vectors, not the dense

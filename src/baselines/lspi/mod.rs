@@ -59,8 +59,9 @@
 //! ## Files
 //! This file holds the parameters and the policy-iteration loop; `lstdq.rs` the system (the
 //! samples' sparse features in active indices, `b`, the outer-product updates of the dense `A`);
-//! `woodbury.rs` the dense LU and its reuse through the Woodbury identity; `sparse_lu.rs` the
-//! sparse LU; `krylov.rs` the preconditioned GMRES.
+//! `woodbury.rs` the dense LU, its lazy updates and its reuse through the Woodbury identity;
+//! `sparse_lu.rs` the sparse LU; `krylov.rs` the preconditioned GMRES; `test_problem.rs` the
+//! tests' random system.
 //!
 //! ## References
 //! - M. G. Lagoudakis, R. Parr. Least-squares policy iteration. *Journal of Machine Learning

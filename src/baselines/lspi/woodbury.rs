@@ -158,9 +158,10 @@ impl Dense {
         }
     }
 
-    /// Factorise `M = A + ridge I` as the new base.
-    fn factorise(&mut self, sys: &System, ridge: f64, policy: &[usize], b: &[f64]) {
-        let m = b.len();
+    /// Factorise `M = A + ridge I` at the current policy (its queued updates applied) as the
+    /// new base; [`solve_at_base`](Self::solve_at_base) then solves for `b`.
+    fn factorise(&mut self, sys: &System, ridge: f64) {
+        let m = sys.m;
         self.materialise(sys);
         self.lu.copy_from(&self.a);
         for j in 0..m {
@@ -183,12 +184,7 @@ impl Dense {
         );
         self.has_base = true;
         self.factorisations += 1;
-        self.base_policy.copy_from_slice(policy);
-        self.y = b.to_vec();
-        let mut y = std::mem::take(&mut self.y);
-        self.lu_solve(ColMut::from_slice_mut(&mut y).as_mat_mut());
-        self.y = y;
-        self.z.clear();
+        self.base_policy.copy_from_slice(&self.a_policy);
     }
 
     /// `(M_b + U V^T)^{-1} b` by the Woodbury identity, or `None` if its small system is
@@ -287,8 +283,9 @@ impl Dense {
         }
     }
 
-    /// The solution at the base for the system's own `b` (`A` and its factors as they are): the
-    /// last step of [`solve`](Self::solve) after a factorisation.
+    /// The solution at the base for the system's own `b` (`A` and its factors as they are):
+    /// `y = M_b^{-1} b`, kept for the Woodbury solves, and checked. The last step of
+    /// [`solve`](Self::solve) after a factorisation, and of a fit that resumes a shared base.
     pub(super) fn solve_at_base(
         &mut self,
         sys: &System,
@@ -300,7 +297,7 @@ impl Dense {
         self.y = y;
         self.z.clear();
         let w = self.y.clone();
-        self.check(sys, &w, &sys.b, ridge, iteration)?;
+        self.check(sys, &w, ridge, iteration)?;
         Ok(w)
     }
 
@@ -322,7 +319,7 @@ impl Dense {
     /// the sparse feature vectors: `A w = sum_j phi_j (phi_j - gamma phi'_j) . w`, `phi'_j =
     /// phi(s'_j, pi(s'_j))`. That reads the samples' vectors (a few hundred entries each) rather
     /// than the `m x m` dense `A`, and needs none of its queued updates.
-    fn residual(&self, sys: &System, b: &[f64], ridge: f64, w: &[f64]) -> f64 {
+    fn residual(&self, sys: &System, ridge: f64, w: &[f64]) -> f64 {
         let policy = self.policy();
         let mut aw: Vec<f64> = w.iter().map(|&x| ridge * x).collect();
         for (j, phi) in sys.phi.iter().enumerate() {
@@ -333,22 +330,15 @@ impl Dense {
             }
         }
         aw.iter()
-            .zip(b)
+            .zip(&sys.b)
             .map(|(x, y)| (x - y).abs())
             .fold(0.0f64, f64::max)
     }
 
     /// `Ok` when `w` solves `(A + ridge I) w = b` ([`check_solution`]).
-    fn check(
-        &mut self,
-        sys: &System,
-        w: &[f64],
-        b: &[f64],
-        ridge: f64,
-        iteration: usize,
-    ) -> Result<()> {
-        let residual = self.residual(sys, b, ridge, w);
-        check_solution(w, b, residual, || self.row_norm(sys, ridge), iteration)
+    fn check(&mut self, sys: &System, w: &[f64], ridge: f64, iteration: usize) -> Result<()> {
+        let residual = self.residual(sys, ridge, w);
+        check_solution(w, &sys.b, residual, || self.row_norm(sys, ridge), iteration)
     }
 
     /// Solve `(A + ridge I) w = b` for `A` at the policy `policy` (the greedy next action of each
@@ -361,7 +351,6 @@ impl Dense {
         iteration: usize,
     ) -> Result<Vec<f64>> {
         let m = sys.m;
-        let b = &sys.b;
         self.advance(policy);
         if self.has_base {
             // the next states (slots), or samples, whose greedy action differs from the base's
@@ -378,15 +367,13 @@ impl Dense {
                 .collect();
             if (changed.len() as f64) <= WOODBURY_MAX_RANK * m as f64
                 && let Some(w) = self.woodbury(sys, &changed, policy)
-                && self.check(sys, &w, b, ridge, iteration).is_ok()
+                && self.check(sys, &w, ridge, iteration).is_ok()
             {
                 return Ok(w);
             }
         }
-        self.factorise(sys, ridge, policy, b);
-        let w = self.y.clone();
-        self.check(sys, &w, b, ridge, iteration)?;
-        Ok(w)
+        self.factorise(sys, ridge);
+        self.solve_at_base(sys, ridge, iteration)
     }
 }
 
@@ -483,19 +470,20 @@ mod tests {
         assert_eq!(d.pending.len(), 3, "the updates are queued, not applied");
         let mut rng = seeded(15);
         let w: Vec<f64> = (0..sys.m).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let m = dense_m(&sys, &ps[3], RIDGE, GAMMA);
-        let mw = &m * faer::ColRef::from_slice(&w);
-        let direct = max_abs((0..sys.m).map(|i| mw[i] - sys.b[i]));
-        let lazy = d.residual(&sys, &sys.b, RIDGE, &w);
+        // `||M w - b||_inf` with `M` from its definition at `policy`
+        let direct_residual = |policy: &[usize]| {
+            let mw = &dense_m(&sys, policy, RIDGE, GAMMA) * faer::ColRef::from_slice(&w);
+            max_abs((0..sys.m).map(|i| mw[i] - sys.b[i]))
+        };
+        let direct = direct_residual(&ps[3]);
+        let lazy = d.residual(&sys, RIDGE, &w);
         assert!(direct > 1.0, "{direct}: a residual far from 0, to compare");
         assert!((lazy - direct).abs() <= 1e-12 * direct, "{lazy} {direct}");
         // and at the base policy, with nothing queued
         let mut d0 = Dense::new(sys.m, n, NUM_ACTIONS, GAMMA, true);
         d0.solve(&sys, &ps[0], RIDGE, 1).unwrap();
-        let m0 = dense_m(&sys, &ps[0], RIDGE, GAMMA);
-        let m0w = &m0 * faer::ColRef::from_slice(&w);
-        let direct0 = max_abs((0..sys.m).map(|i| m0w[i] - sys.b[i]));
-        let lazy0 = d0.residual(&sys, &sys.b, RIDGE, &w);
+        let direct0 = direct_residual(&ps[0]);
+        let lazy0 = d0.residual(&sys, RIDGE, &w);
         assert!(
             (lazy0 - direct0).abs() <= 1e-12 * direct0,
             "{lazy0} {direct0}"

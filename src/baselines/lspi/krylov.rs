@@ -25,9 +25,7 @@
 //! [`KRYLOV_MAX_ITERATIONS`] products (or a block that is not positive definite, `ridge = 0`) is
 //! not an answer: the caller falls back to the dense LU.
 
-use faer::prelude::Solve;
-use faer::{ColMut, Mat, Side};
-
+use super::gram::Gram;
 use super::lstdq::System;
 use crate::baselines::features::sparse_dot;
 use crate::solve::gmres::{Workspace, gmres};
@@ -36,9 +34,6 @@ use crate::solve::gmres::{Workspace, gmres};
 pub const KRYLOV_TOLERANCE: f64 = 1e-13;
 /// Matrix-vector products allowed per LSTDQ solve before falling back to the dense LU.
 pub const KRYLOV_MAX_ITERATIONS: usize = 600;
-/// A block of `C + ridge I` with a squared Cholesky pivot below this fraction of its largest
-/// diagonal entry counts as singular.
-const SINGULAR_PIVOT: f64 = 1e-13;
 /// GMRES restart length.
 const RESTART: usize = 120;
 /// GMRES rounds (each from the last one's solution, with the tolerance recomputed from the new
@@ -47,10 +42,8 @@ const ROUNDS: usize = 4;
 
 /// The preconditioner and the sparse features of one LSPI solve.
 pub(super) struct Krylov {
-    /// `(start, end)` of each diagonal block of `C`, in active indices.
-    blocks: Vec<(usize, usize)>,
-    /// The Cholesky factors of the blocks of `C + ridge I`.
-    factors: Vec<faer::linalg::solvers::Llt<f64>>,
+    /// `P = C + ridge I`, factorised block by block.
+    gram: Gram,
     ridge: f64,
     gamma: f64,
     /// GMRES's buffers, kept across the LSPI iterations.
@@ -68,67 +61,14 @@ impl Krylov {
     /// The preconditioner of `sys`, or `None` when a block of `C + ridge I` is not positive
     /// definite.
     pub(super) fn new(sys: &System, ridge: f64, gamma: f64, max_iterations: usize) -> Option<Self> {
-        let m = sys.m;
-        // each sample's support [first, last], merged into disjoint ranges
-        let mut reach: Vec<usize> = (0..m).collect();
-        for phi in &sys.phi {
-            if let (Some(first), Some(last)) = (phi.first(), phi.last()) {
-                reach[first.0] = reach[first.0].max(last.0);
-            }
-        }
-        let mut blocks = Vec::new();
-        let mut start = 0;
-        let mut end = 0;
-        for (i, &r) in reach.iter().enumerate() {
-            end = end.max(r);
-            if i == end {
-                blocks.push((start, end + 1));
-                start = i + 1;
-            }
-        }
-        let mut block_of = vec![0; m];
-        for (k, &(s, e)) in blocks.iter().enumerate() {
-            block_of[s..e].iter_mut().for_each(|b| *b = k);
-        }
-        let mut grams: Vec<Mat<f64>> = blocks
-            .iter()
-            .map(|&(s, e)| {
-                Mat::<f64>::from_fn(e - s, e - s, |i, j| if i == j { ridge } else { 0.0 })
-            })
-            .collect();
-        for phi in &sys.phi {
-            let Some(&(first, _)) = phi.first() else {
-                continue;
-            };
-            let k = block_of[first];
-            let s = blocks[k].0;
-            let g = &mut grams[k];
-            for &(q, vq) in phi {
-                let col = g.col_as_slice_mut(q - s);
-                for &(p, vp) in phi {
-                    col[p - s] += vp * vq;
-                }
-            }
-        }
-        let mut factors = Vec::with_capacity(blocks.len());
-        for g in &grams {
-            let f = g.llt(Side::Lower).ok()?;
-            // numerically singular (a pivot at rounding level): not a preconditioner
-            let l = f.L();
-            let top = (0..g.nrows()).fold(0.0f64, |a, i| a.max(g[(i, i)]));
-            if (0..g.nrows()).any(|i| l[(i, i)] * l[(i, i)] <= SINGULAR_PIVOT * top) {
-                return None;
-            }
-            factors.push(f);
-        }
+        let gram = Gram::new(sys, ridge)?;
         Some(Krylov {
-            blocks,
-            factors,
+            gram,
             ridge,
             gamma,
             workspace: Workspace::default(),
             t: vec![0.0; sys.phi.len()],
-            z: vec![0.0; m],
+            z: vec![0.0; sys.m],
             iterations: 0,
             max_iterations,
         })
@@ -193,8 +133,8 @@ impl Krylov {
         let mut result = None;
         let mut z = std::mem::take(&mut self.z);
         let mut workspace = std::mem::take(&mut self.workspace);
-        let (blocks, factors) = (&self.blocks, &self.factors);
-        let precondition = |x: &mut [f64]| precondition(blocks, factors, x);
+        let gram = &self.gram;
+        let precondition = |x: &mut [f64]| gram.solve_in_place(x);
         for _ in 0..ROUNDS {
             let wmax = w.iter().fold(0.0f64, |a, v| a.max(v.abs()));
             let tol = KRYLOV_TOLERANCE * (norm * wmax + bmax);
@@ -247,20 +187,10 @@ impl Krylov {
     }
 }
 
-/// `x <- P^{-1} x`, block by block.
-fn precondition(
-    blocks: &[(usize, usize)],
-    factors: &[faer::linalg::solvers::Llt<f64>],
-    x: &mut [f64],
-) {
-    for (&(s, e), f) in blocks.iter().zip(factors) {
-        f.solve_in_place(ColMut::from_slice_mut(&mut x[s..e]).as_mat_mut());
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use faer::Mat;
+    use faer::prelude::Solve;
     use rand::Rng;
 
     use super::*;
@@ -281,7 +211,7 @@ mod tests {
                 .collect();
             let mut k = Krylov::new(&sys, lspi.ridge, gamma, KRYLOV_MAX_ITERATIONS).unwrap();
             // several blocks (one per action at least): the preconditioner is not M itself
-            assert!(k.blocks.len() >= NUM_ACTIONS, "{:?}", k.blocks);
+            assert!(k.gram.blocks.len() >= NUM_ACTIONS, "{:?}", k.gram.blocks);
             let mut w = vec![0.0; sys.m];
             let residual = k.solve(&sys, &policy, NUM_ACTIONS, &mut w).unwrap();
             let m = dense_m(&sys, &policy, lspi.ridge, gamma);

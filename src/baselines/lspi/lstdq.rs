@@ -11,7 +11,7 @@ use ndarray::ArrayView2;
 
 use super::{Lspi, LspiSolution, Sample};
 use crate::baselines::BaselineError;
-use crate::baselines::features::Features;
+use crate::baselines::features::{Features, sparse_dot};
 use crate::error::Result;
 
 /// The LSTDQ system restricted to the active features, with the sparse feature vectors cached:
@@ -218,6 +218,32 @@ impl System {
             let scale = [1.0, gamma, -gamma][kind];
             add_outer_batch(a, &batch, scale, &mut scratch);
         }
+    }
+
+    /// The residual `||(A + ridge I) w - b||_inf` of a solution `w`, for `A` at `policy` (the
+    /// greedy next action of each sample), from the sparse feature vectors: `A w = sum_j phi_j
+    /// (phi_j - gamma phi'_j) . w`, `phi'_j = phi(s'_j, pi(s'_j))`. That reads the samples'
+    /// vectors (a few hundred entries each) rather than an `m x m` dense `A`.
+    pub(super) fn residual(
+        &self,
+        policy: &[usize],
+        num_actions: usize,
+        gamma: f64,
+        ridge: f64,
+        w: &[f64],
+    ) -> f64 {
+        let mut aw: Vec<f64> = w.iter().map(|&x| ridge * x).collect();
+        for (j, phi) in self.phi.iter().enumerate() {
+            let next = &self.next[self.slots[j] * num_actions + policy[j]];
+            let s = sparse_dot(phi, w) - gamma * sparse_dot(next, w);
+            for &(p, v) in phi {
+                aw[p] += s * v;
+            }
+        }
+        aw.iter()
+            .zip(&self.b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f64, f64::max)
     }
 
     pub(super) fn solution(

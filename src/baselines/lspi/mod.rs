@@ -39,6 +39,16 @@
 //! One-hot features keep one rank per changed sample, so that their results stay those of
 //! earlier versions bit for bit.
 //!
+//! With fewer distinct next states `N'` than features (at most [`NEXT_STATE_MAX_FRACTION`] of
+//! them), [`LinearSolver::Auto`] solves the same systems in the space of the next states
+//! instead (`next_state.rs`): `M = P - gamma Y Z_pi^T`, with the policy-free, block-diagonal
+//! `P = Phi^T Phi + ridge I`, `Y` the samples' `phi` summed per next state and `Z_pi` the next
+//! states' `phi(s', pi(s'))`, so that by the Woodbury identity each iteration factorises the
+//! `N' x N'` matrix `K_pi = I - gamma Z_pi^T P^{-1} Y`, whose row `s'` depends on the greedy
+//! action at `s'` alone (kept for every action, no outer products to accumulate). The weights
+//! are the full system's up to rounding (not bit for bit); they pass the same residual check,
+//! and a solution that fails it hands the LSPI to the full system.
+//!
 //! [`LinearSolver::Krylov`] (opt-in) solves each system by restarted GMRES instead, on
 //! `M P^{-1}` with `M = A + ridge I = P - gamma Phi^T Phi'_pi` and the policy-free
 //! `P = Phi^T Phi + ridge I`, block diagonal by action and factorised once per LSPI by Cholesky,
@@ -58,17 +68,22 @@
 //!
 //! ## Files
 //! This file holds the parameters and the policy-iteration loop; `lstdq.rs` the system (the
-//! samples' sparse features in active indices, `b`, the outer-product updates of the dense `A`);
-//! `woodbury.rs` the dense LU, its lazy updates and its reuse through the Woodbury identity;
+//! samples' sparse features in active indices, `b`, the outer-product updates of the dense `A`,
+//! the residual); `direct.rs` the choice between the two dense direct solvers:
+//! `woodbury.rs` the dense LU of `A`, its lazy updates and its reuse through the Woodbury
+//! identity, and `next_state.rs` the next-state system; `gram.rs` the block-diagonal `P`;
 //! `sparse_lu.rs` the sparse LU; `krylov.rs` the preconditioned GMRES; `test_problem.rs` the
-//! tests' random system.
+//! tests' random systems.
 //!
 //! ## References
 //! - M. G. Lagoudakis, R. Parr. Least-squares policy iteration. *Journal of Machine Learning
 //!   Research* 4, 2003.
 
+mod direct;
+mod gram;
 mod krylov;
 mod lstdq;
+mod next_state;
 mod sparse_lu;
 #[cfg(test)]
 mod test_problem;
@@ -86,10 +101,11 @@ use crate::data::{DataError, check_transition};
 use crate::error::Result;
 use crate::mdp::{Memo, MemoKey};
 use crate::params::{self, ParamError, ParamGuard};
+use direct::Direct;
 use krylov::Krylov;
 use lstdq::{System, Transitions};
-use woodbury::Dense;
 
+pub use direct::NEXT_STATE_MAX_FRACTION;
 pub use krylov::{KRYLOV_MAX_ITERATIONS, KRYLOV_TOLERANCE};
 pub use woodbury::WOODBURY_MAX_RANK;
 
@@ -120,10 +136,12 @@ pub struct Lspi {
 #[serde(rename_all = "lowercase")]
 pub enum LinearSolver {
     /// Dense when `A` fills more than [`DENSE_FRACTION`] of its entries or has at most
-    /// [`DENSE_MAX_SMALL`] rows, sparse otherwise. The default.
+    /// [`DENSE_MAX_SMALL`] rows, sparse otherwise; the dense systems of features with more than
+    /// one non-zero in the space of the next states when there are at most
+    /// [`NEXT_STATE_MAX_FRACTION`] as many of them as features. The default.
     #[default]
     Auto,
-    /// Dense LU with partial pivoting.
+    /// Dense LU with partial pivoting of the full `A`.
     Dense,
     /// Sparse LU.
     Sparse,
@@ -345,7 +363,7 @@ impl Lspi {
         };
         let mut krylov_iterations = 0;
         let mut w = vec![0.0; sys.m];
-        let mut dense_state: Option<Dense> = None;
+        let mut dense_state: Option<Direct> = None;
         let mut scores = vec![0.0; num_actions];
         let mut last_change = f64::INFINITY;
         // (greedy action at each distinct next state, weights) of iterations 1, 2, ...
@@ -416,20 +434,22 @@ impl Lspi {
                 let share = share
                     .as_ref()
                     .filter(|_| dense_state.is_none() && !iterative);
-                let shared = share.and_then(|s| s.memo.get::<Dense>(&s.base));
-                match shared.filter(|base| base.at_base(&new_policy)) {
+                let shared = share.and_then(|s| s.memo.get::<Direct>(&s.base));
+                match shared.filter(|base| base.at_base(&sys, &new_policy)) {
                     Some(base) => {
                         let d = dense_state.insert(base.resumed());
-                        factorisations += d.factorisations;
-                        d.solve_at_base(&sys, self.ridge, iteration)?
+                        let w = d.solve_at_base(&sys, &new_policy, self.ridge, iteration)?;
+                        factorisations += d.factorisations();
+                        w
                     }
                     None => {
                         let d = dense_state.get_or_insert_with(|| {
-                            Dense::new(sys.m, samples.len(), num_actions, gamma, !one_hot)
+                            let next_state = self.solver == LinearSolver::Auto;
+                            Direct::new(&sys, num_actions, gamma, self.ridge, !one_hot, next_state)
                         });
-                        let before = d.factorisations;
+                        let before = d.factorisations();
                         let w = d.solve(&sys, &new_policy, self.ridge, iteration)?;
-                        factorisations += d.factorisations - before;
+                        factorisations += d.factorisations() - before;
                         if let Some(s) = share {
                             s.memo.insert(s.base.clone(), d.resumed());
                         }

@@ -16,6 +16,15 @@ pub(super) const NUM_ACTIONS: usize = 3;
 /// 300 states on a 2-d grid of spacing 0.5 (so that many centres are within the kernel's
 /// reach), Gaussian features on 60 centres per action, and 700 random samples.
 pub(super) fn problem(seed: u64) -> (Array2<f64>, GaussianPairs, Vec<Sample>) {
+    problem_reaching(seed, 300)
+}
+
+/// [`problem`] with the next states drawn among the first `reach` states only (fewer distinct
+/// next states than features when `reach` is small).
+pub(super) fn problem_reaching(
+    seed: u64,
+    reach: usize,
+) -> (Array2<f64>, GaussianPairs, Vec<Sample>) {
     let mut rng = seeded(seed);
     let x = Array2::from_shape_fn((300, 2), |(s, i)| {
         0.5 * if i == 0 {
@@ -35,11 +44,30 @@ pub(super) fn problem(seed: u64) -> (Array2<f64>, GaussianPairs, Vec<Sample>) {
         .map(|_| Sample {
             state: rng.random_range(0..300),
             action: rng.random_range(0..NUM_ACTIONS),
-            next_state: rng.random_range(0..300),
+            next_state: rng.random_range(0..reach),
             reward: rng.random_range(-1.0..1.0),
         })
         .collect();
     (x, GaussianPairs { dictionary: d }, samples)
+}
+
+/// A random greedy action per next state, then `steps` policies each changing the action of
+/// about 5% of the next states; every policy is given per sample.
+pub(super) fn policies(sys: &System, steps: usize, seed: u64) -> Vec<Vec<usize>> {
+    let mut rng = seeded(seed);
+    let mut greedy: Vec<usize> = (0..sys.num_slots)
+        .map(|_| rng.random_range(0..NUM_ACTIONS))
+        .collect();
+    let mut out = Vec::new();
+    for _ in 0..=steps {
+        out.push(sys.slots.iter().map(|&k| greedy[k]).collect());
+        for g in &mut greedy {
+            if rng.random_bool(0.05) {
+                *g = (*g + rng.random_range(1..NUM_ACTIONS)) % NUM_ACTIONS;
+            }
+        }
+    }
+    out
 }
 
 /// `M = ridge I + sum_j phi_j (phi_j - gamma phi'_j)^T`, dense, from its definition.

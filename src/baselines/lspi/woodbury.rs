@@ -53,9 +53,8 @@ pub(super) struct Dense {
     pending: Vec<Vec<usize>>,
     num_actions: usize,
     gamma: f64,
-    lu: Mat<f64>,
-    perm: Vec<usize>,
-    perm_inv: Vec<usize>,
+    /// The LU factors of `M_b`.
+    lu: Lu,
     has_base: bool,
     /// The greedy next action of each sample at the base.
     base_policy: Vec<usize>,
@@ -75,6 +74,79 @@ pub(super) struct Dense {
 /// next states have a greedy action that differs from the base policy's.
 pub const WOODBURY_MAX_RANK: f64 = 0.25;
 
+/// A square matrix and, once [`factor`](Lu::factor) ran, its LU factors with partial pivoting.
+#[derive(Clone)]
+pub(super) struct Lu {
+    /// The matrix, then its factors.
+    pub(super) lu: Mat<f64>,
+    perm: Vec<usize>,
+    perm_inv: Vec<usize>,
+}
+
+impl Lu {
+    /// The `m x m` zero matrix, to be filled.
+    pub(super) fn zeros(m: usize) -> Self {
+        Lu {
+            lu: Mat::zeros(m, m),
+            perm: vec![0; m],
+            perm_inv: vec![0; m],
+        }
+    }
+
+    /// The LU factors of `mat` (square).
+    pub(super) fn factored(mat: Mat<f64>) -> Self {
+        let m = mat.nrows();
+        let mut lu = Lu {
+            lu: mat,
+            perm: vec![0; m],
+            perm_inv: vec![0; m],
+        };
+        lu.factor();
+        lu
+    }
+
+    /// Replace the matrix by its LU factors.
+    pub(super) fn factor(&mut self) {
+        let m = self.lu.nrows();
+        let par = faer::get_global_parallelism();
+        let mut stack = MemBuffer::new(factor::lu_in_place_scratch::<usize, f64>(
+            m,
+            m,
+            par,
+            Default::default(),
+        ));
+        factor::lu_in_place(
+            self.lu.as_mut(),
+            &mut self.perm,
+            &mut self.perm_inv,
+            par,
+            MemStack::new(&mut stack),
+            Default::default(),
+        );
+    }
+
+    /// `rhs <- M^{-1} rhs`, every column, from the factors.
+    pub(super) fn solve(&self, rhs: MatMut<'_, f64>) {
+        let m = self.lu.nrows();
+        let par = faer::get_global_parallelism();
+        // the permutation `lu_in_place` wrote
+        let perm = faer::perm::PermRef::new_checked(&self.perm, &self.perm_inv, m);
+        let mut stack = MemBuffer::new(lu_solve::solve_in_place_scratch::<usize, f64>(
+            m,
+            rhs.ncols(),
+            par,
+        ));
+        lu_solve::solve_in_place(
+            self.lu.as_ref(),
+            self.lu.as_ref(),
+            perm,
+            rhs,
+            par,
+            MemStack::new(&mut stack),
+        );
+    }
+}
+
 impl Dense {
     /// The system of `m` features and `n` samples of an MDP with `num_actions` actions, discount
     /// `gamma`; `by_next_state` chooses the update's columns.
@@ -91,9 +163,7 @@ impl Dense {
             pending: Vec::new(),
             num_actions,
             gamma,
-            lu: Mat::zeros(m, m),
-            perm: vec![0; m],
-            perm_inv: vec![0; m],
+            lu: Lu::zeros(m),
             has_base: false,
             base_policy: vec![usize::MAX; n],
             y: Vec::new(),
@@ -110,26 +180,6 @@ impl Dense {
         } else {
             std::slice::from_ref(&sys.sample_ids[unit])
         }
-    }
-
-    fn lu_solve(&self, rhs: MatMut<'_, f64>) {
-        let m = self.lu.nrows();
-        let par = faer::get_global_parallelism();
-        // the permutation `lu_in_place` wrote at the base
-        let perm = faer::perm::PermRef::new_checked(&self.perm, &self.perm_inv, m);
-        let mut stack = MemBuffer::new(lu_solve::solve_in_place_scratch::<usize, f64>(
-            m,
-            rhs.ncols(),
-            par,
-        ));
-        lu_solve::solve_in_place(
-            self.lu.as_ref(),
-            self.lu.as_ref(),
-            perm,
-            rhs,
-            par,
-            MemStack::new(&mut stack),
-        );
     }
 
     /// The policy of the current `A`.
@@ -163,25 +213,11 @@ impl Dense {
     fn factorise(&mut self, sys: &System, ridge: f64) {
         let m = sys.m;
         self.materialise(sys);
-        self.lu.copy_from(&self.a);
+        self.lu.lu.copy_from(&self.a);
         for j in 0..m {
-            self.lu[(j, j)] += ridge;
+            self.lu.lu[(j, j)] += ridge;
         }
-        let par = faer::get_global_parallelism();
-        let mut stack = MemBuffer::new(factor::lu_in_place_scratch::<usize, f64>(
-            m,
-            m,
-            par,
-            Default::default(),
-        ));
-        factor::lu_in_place(
-            self.lu.as_mut(),
-            &mut self.perm,
-            &mut self.perm_inv,
-            par,
-            MemStack::new(&mut stack),
-            Default::default(),
-        );
+        self.lu.factor();
         self.has_base = true;
         self.factorisations += 1;
         self.base_policy.copy_from_slice(&self.a_policy);
@@ -206,7 +242,7 @@ impl Dense {
                     }
                 }
             }
-            self.lu_solve(cols.as_mut());
+            self.lu.solve(cols.as_mut());
             for (k, &j) in fresh.iter().enumerate() {
                 self.z.insert(j, cols.col_as_slice(k).to_vec());
             }
@@ -293,7 +329,7 @@ impl Dense {
         iteration: usize,
     ) -> Result<Vec<f64>> {
         let mut y = sys.b.clone();
-        self.lu_solve(ColMut::from_slice_mut(&mut y).as_mat_mut());
+        self.lu.solve(ColMut::from_slice_mut(&mut y).as_mat_mut());
         self.y = y;
         self.z.clear();
         let w = self.y.clone();
@@ -304,40 +340,12 @@ impl Dense {
     /// The largest absolute row sum of `A + ridge I` (the queued updates applied first).
     fn row_norm(&mut self, sys: &System, ridge: f64) -> f64 {
         self.materialise(sys);
-        let m = self.a.nrows();
-        let mut row_norm = vec![0.0; m];
-        for j in 0..m {
-            for (r, v) in row_norm.iter_mut().zip(self.a.col_as_slice(j)) {
-                *r += v.abs();
-            }
-            row_norm[j] += ridge;
-        }
-        row_norm.into_iter().fold(0.0f64, f64::max)
-    }
-
-    /// The residual `||(A + ridge I) w - b||_inf` of a solution `w`, for the current `A`, from
-    /// the sparse feature vectors: `A w = sum_j phi_j (phi_j - gamma phi'_j) . w`, `phi'_j =
-    /// phi(s'_j, pi(s'_j))`. That reads the samples' vectors (a few hundred entries each) rather
-    /// than the `m x m` dense `A`, and needs none of its queued updates.
-    fn residual(&self, sys: &System, ridge: f64, w: &[f64]) -> f64 {
-        let policy = self.policy();
-        let mut aw: Vec<f64> = w.iter().map(|&x| ridge * x).collect();
-        for (j, phi) in sys.phi.iter().enumerate() {
-            let next = &sys.next[sys.slots[j] * self.num_actions + policy[j]];
-            let s = sparse_dot(phi, w) - self.gamma * sparse_dot(next, w);
-            for &(p, v) in phi {
-                aw[p] += s * v;
-            }
-        }
-        aw.iter()
-            .zip(&sys.b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0f64, f64::max)
+        row_norm(&self.a, ridge)
     }
 
     /// `Ok` when `w` solves `(A + ridge I) w = b` ([`check_solution`]).
     fn check(&mut self, sys: &System, w: &[f64], ridge: f64, iteration: usize) -> Result<()> {
-        let residual = self.residual(sys, ridge, w);
+        let residual = sys.residual(self.policy(), self.num_actions, self.gamma, ridge, w);
         check_solution(w, &sys.b, residual, || self.row_norm(sys, ridge), iteration)
     }
 
@@ -377,6 +385,19 @@ impl Dense {
     }
 }
 
+/// The largest absolute row sum of `a + ridge I`.
+pub(super) fn row_norm(a: &Mat<f64>, ridge: f64) -> f64 {
+    let m = a.nrows();
+    let mut row_norm = vec![0.0; m];
+    for j in 0..m {
+        for (r, v) in row_norm.iter_mut().zip(a.col_as_slice(j)) {
+            *r += v.abs();
+        }
+        row_norm[j] += ridge;
+    }
+    row_norm.into_iter().fold(0.0f64, f64::max)
+}
+
 #[cfg(test)]
 mod tests {
     use faer::Mat;
@@ -385,30 +406,11 @@ mod tests {
 
     use super::*;
     use crate::baselines::lspi::Lspi;
-    use crate::baselines::lspi::test_problem::{NUM_ACTIONS, dense_m, problem};
+    use crate::baselines::lspi::test_problem::{NUM_ACTIONS, dense_m, policies, problem};
     use crate::rng::seeded;
 
     const GAMMA: f64 = 0.95;
     const RIDGE: f64 = 0.1;
-
-    /// A random greedy action per next state, then `steps` policies each changing the action of
-    /// about 5% of the next states; every policy is given per sample.
-    fn policies(sys: &System, steps: usize, seed: u64) -> Vec<Vec<usize>> {
-        let mut rng = seeded(seed);
-        let mut greedy: Vec<usize> = (0..sys.num_slots)
-            .map(|_| rng.random_range(0..NUM_ACTIONS))
-            .collect();
-        let mut out = Vec::new();
-        for _ in 0..=steps {
-            out.push(sys.slots.iter().map(|&k| greedy[k]).collect());
-            for g in &mut greedy {
-                if rng.random_bool(0.05) {
-                    *g = (*g + rng.random_range(1..NUM_ACTIONS)) % NUM_ACTIONS;
-                }
-            }
-        }
-        out
-    }
 
     fn system(seed: u64) -> System {
         let (x, phi, samples) = problem(seed);
@@ -476,14 +478,14 @@ mod tests {
             max_abs((0..sys.m).map(|i| mw[i] - sys.b[i]))
         };
         let direct = direct_residual(&ps[3]);
-        let lazy = d.residual(&sys, RIDGE, &w);
+        let lazy = sys.residual(d.policy(), NUM_ACTIONS, GAMMA, RIDGE, &w);
         assert!(direct > 1.0, "{direct}: a residual far from 0, to compare");
         assert!((lazy - direct).abs() <= 1e-12 * direct, "{lazy} {direct}");
         // and at the base policy, with nothing queued
         let mut d0 = Dense::new(sys.m, n, NUM_ACTIONS, GAMMA, true);
         d0.solve(&sys, &ps[0], RIDGE, 1).unwrap();
         let direct0 = direct_residual(&ps[0]);
-        let lazy0 = d0.residual(&sys, RIDGE, &w);
+        let lazy0 = sys.residual(d0.policy(), NUM_ACTIONS, GAMMA, RIDGE, &w);
         assert!(
             (lazy0 - direct0).abs() <= 1e-12 * direct0,
             "{lazy0} {direct0}"

@@ -40,6 +40,10 @@ const PINNED: &[(&str, usize, usize, usize, f64)] = &[
     ("lspi", 54, 200, 27, 0.5154795335242132),
     ("lspi", 92, 200, 43, 0.29495667238551754),
     ("lspi", 44, 10, 29, 0.5622648029472579),
+    // main at 938f39d, before the next-state systems (`--datasets 1 --garnets 10 --algorithms
+    // lspi`): Garnets of more states than samples, whose LSPI solves the full system
+    ("lspi", 0, 400, 0, 0.6918584069090139),
+    ("lspi", 1, 400, 0, 0.6524685477574872),
 ];
 
 /// `(algorithm, garnet, H_E, dataset, T)` of `garnet --preset paper` runs, as main's
@@ -115,13 +119,56 @@ fn garnet_runs_give_the_pinned_criterion() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
+/// The samples of a `garnet-random` dataset with the true reward (what LSPI with the true reward
+/// fits on).
+fn true_reward_samples(
+    mdp: &rcal::mdp::SparseMdp,
+    demos: &rcal::data::Demonstrations,
+) -> Vec<rcal::baselines::Sample> {
+    demos
+        .dynamics()
+        .map(|t| rcal::baselines::Sample {
+            state: t.state,
+            action: t.action,
+            next_state: t.next_state,
+            reward: mdp.rewards()[mdp.pair(t.state, t.action)],
+        })
+        .collect()
+}
+
+/// The pinned LSPI runs go through both of the default solver's dense systems: the next-state
+/// system on some (so the pinned `T` above checks it), the full `A` on others.
+#[test]
+fn the_pinned_lspi_runs_cover_both_dense_systems() {
+    use rcal::baselines::{AldParams, Lspi, ald_pairs};
+    let config = ExperimentConfig::preset(ExperimentKind::GarnetRandom, Preset::Paper);
+    let env = StandardEnvironment::of(&config);
+    let mut kinds = Vec::new();
+    for &(_, g, h_e, d, _) in PINNED.iter().filter(|p| p.0 == "lspi") {
+        let mdp = env.mdp(g, config.seed).unwrap();
+        let evaluator = Evaluator::new(&mdp).unwrap();
+        let expert =
+            DeterministicPolicy::new(evaluator.expert().policy.clone(), mdp.num_actions()).unwrap();
+        let demos = dataset(&config, &mdp, &expert, g, h_e, d).unwrap();
+        let x = mdp.features().view();
+        let phi = ald_pairs(x, mdp.num_actions(), &demos, &AldParams::default()).unwrap();
+        let samples = true_reward_samples(&mdp, &demos);
+        let sol = Lspi::default()
+            .solve(&phi, x, mdp.num_actions(), config.gamma, &samples)
+            .unwrap();
+        kinds.push(sol.next_states);
+    }
+    assert!(kinds.iter().any(Option::is_some), "{kinds:?}");
+    assert!(kinds.iter().any(Option::is_none), "{kinds:?}");
+}
+
 /// Where a run's time goes: for each pinned run, the sizes and LSPI's work (LSPI with the true
 /// reward on the run's ALD features) and the wall time of each step. Run with
 /// `cargo test --release --test baselines_pinned -- --ignored --nocapture`.
 #[test]
 #[ignore]
 fn cost_of_the_pinned_runs() {
-    use rcal::baselines::{AldParams, Features, Lspi, Sample, ald_pairs};
+    use rcal::baselines::{AldParams, Features, Lspi, ald_pairs};
     use std::time::Instant;
     let config = ExperimentConfig::preset(ExperimentKind::GarnetRandom, Preset::Paper);
     let env = StandardEnvironment::of(&config);
@@ -140,15 +187,7 @@ fn cost_of_the_pinned_runs() {
         let t0 = Instant::now();
         let phi = ald_pairs(x, na, &demos, &AldParams::default()).unwrap();
         let t1 = Instant::now();
-        let samples: Vec<Sample> = demos
-            .dynamics()
-            .map(|t| Sample {
-                state: t.state,
-                action: t.action,
-                next_state: t.next_state,
-                reward: mdp.rewards()[mdp.pair(t.state, t.action)],
-            })
-            .collect();
+        let samples = true_reward_samples(&mdp, &demos);
         let sol = Lspi::default()
             .solve(&phi, x, na, config.gamma, &samples)
             .unwrap();

@@ -11,7 +11,10 @@ use super::woodbury::Dense;
 use crate::error::Result;
 
 /// The next-state system is used while it has at most this fraction of the features' count of
-/// rows.
+/// rows. Measured on SCIRL's and RE's LSPI over every Garnet with random trajectories: 0.8 took
+/// 0.77 of the full system's time (medians of 3 and 4 runs), 0.7 0.79, 0.9 0.82 and every system
+/// (1.0) 0.84
+/// (`docs/performance.md`).
 pub const NEXT_STATE_MAX_FRACTION: f64 = 0.8;
 
 /// One LSPI's direct solver, across its iterations.
@@ -57,6 +60,14 @@ impl Direct {
         match self {
             Direct::Full(d) => d.factorisations,
             Direct::NextState(n) => n.factorisations,
+        }
+    }
+
+    /// The rows of the next-state system, `None` for the full one.
+    pub(super) fn next_states(&self) -> Option<usize> {
+        match self {
+            Direct::Full(_) => None,
+            Direct::NextState(n) => Some(n.rows_count()),
         }
     }
 

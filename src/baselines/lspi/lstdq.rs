@@ -253,7 +253,7 @@ impl System {
         iterations: usize,
         converged: bool,
         last_change: f64,
-        (factorisations, krylov_iterations): (usize, usize),
+        (factorisations, krylov_iterations, next_states): (usize, usize, Option<usize>),
     ) -> LspiSolution {
         let mut weights = vec![0.0; dim];
         for (&i, &v) in self.active.iter().zip(w) {
@@ -266,6 +266,7 @@ impl System {
             last_change,
             factorisations,
             krylov_iterations,
+            next_states,
         }
     }
 }

@@ -199,6 +199,16 @@ pub struct LspiSolution {
     pub factorisations: usize,
     /// Matrix-vector products of the GMRES solves (0 when every solve was direct).
     pub krylov_iterations: usize,
+    /// The rows `N'` (distinct next states) of the next-state system when the solves went
+    /// through it (the default solver, when `N'` is at most [`NEXT_STATE_MAX_FRACTION`] of the
+    /// features); `None` when LSPI solved the full `m x m` system.
+    #[serde(default)]
+    pub next_states: Option<usize>,
+}
+
+/// [`LspiSolution::next_states`] of a direct solver.
+fn next_rows(direct: &Option<Direct>) -> Option<usize> {
+    direct.as_ref().and_then(Direct::next_states)
 }
 
 /// The memo of [`Lspi::solve_shared`] and its two keys: the system's reward-free part and the
@@ -397,7 +407,7 @@ impl Lspi {
                         iteration,
                         true,
                         wrap,
-                        (factorisations, krylov_iterations),
+                        (factorisations, krylov_iterations, next_rows(&dense_state)),
                     ));
                 }
                 // the changes inside the cycle were all seen (and were not below the
@@ -411,7 +421,7 @@ impl Lspi {
                     last,
                     false,
                     change,
-                    (factorisations, krylov_iterations),
+                    (factorisations, krylov_iterations, next_rows(&dense_state)),
                 ));
             }
             let new_policy: Vec<usize> = sys.slots.iter().map(|&k| greedy[k]).collect();
@@ -469,7 +479,7 @@ impl Lspi {
                     iteration,
                     true,
                     last_change,
-                    (factorisations, krylov_iterations),
+                    (factorisations, krylov_iterations, next_rows(&dense_state)),
                 ));
             }
             history.push((greedy, w.clone()));
@@ -480,7 +490,7 @@ impl Lspi {
             self.max_iterations,
             false,
             last_change,
-            (factorisations, krylov_iterations),
+            (factorisations, krylov_iterations, next_rows(&dense_state)),
         ))
     }
 }

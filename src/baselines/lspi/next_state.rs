@@ -29,12 +29,14 @@
 //! (K_b + E_C D)^{-1} r = y - Z (I + D Z)^{-1} D y.
 //! ```
 //!
-//! LSPI takes this path when `N'` is below `m` (on the Garnets with random trajectories, the
-//! median system has 450 next states for 870 features): the factorisation costs `(N'/m)^3` of
-//! the full one. Its weights are those of the full system up to rounding, not bit for bit; every
-//! solution passes the same residual check against the full `A` (from the sparse features), and
-//! a solution that fails it, or a singular block of `P` (`ridge = 0`), sends LSPI to the full
-//! system.
+//! LSPI's default solver takes this path when `N'` is at most
+//! [`NEXT_STATE_MAX_FRACTION`](super::NEXT_STATE_MAX_FRACTION) of `m` (on the Garnets with random
+//! trajectories the median system has 448 next states for 872 features): a factorisation costs
+//! `(N'/m)^3` of the full one. Near `N' = m` it loses, since the rows of every action cost `2 N'^2
+//! m` flops to compute (`docs/performance.md`). Its weights are those of the full system up to
+//! rounding, not bit for bit; every solution passes the same residual check against the full `A`
+//! (from the sparse features), and a solution that fails it, or a singular block of `P` (`ridge =
+//! 0`), sends LSPI to the full system.
 
 use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
@@ -145,6 +147,11 @@ impl NextState {
                 .rows = Some(rows);
         }
         Some(ns)
+    }
+
+    /// The system's rows `N'`.
+    pub(super) fn rows_count(&self) -> usize {
+        self.basis.h.ncols()
     }
 
     /// The greedy action at each next state of the per-sample `policy`.

@@ -12,9 +12,8 @@ use crate::error::Result;
 
 /// The next-state system is used while it has at most this fraction of the features' count of
 /// rows. Measured on SCIRL's and RE's LSPI over every Garnet with random trajectories: 0.8 took
-/// 0.77 of the full system's time (medians of 3 and 4 runs), 0.7 0.79, 0.9 0.82 and every system
-/// (1.0) 0.84
-/// (`docs/performance.md`).
+/// 0.77 of the full system's time (medians of 3 and 4 runs), 0.7 0.79, 0.9 0.82 and every
+/// system (1.0) 0.84 (`docs/performance.md`).
 pub const NEXT_STATE_MAX_FRACTION: f64 = 0.8;
 
 /// One LSPI's direct solver, across its iterations.
@@ -27,7 +26,7 @@ pub(super) enum Direct {
 }
 
 impl Direct {
-    /// The solver of `sys` (`n` samples): the next-state system when `next_state` allows it
+    /// The solver of `sys`: the next-state system when `next_state` allows it
     /// (features of more than one non-zero, `N' <= NEXT_STATE_MAX_FRACTION m`, `P` positive
     /// definite), else the full one (`by_next_state` chooses its update's columns).
     pub(super) fn new(

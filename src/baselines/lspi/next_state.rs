@@ -168,13 +168,25 @@ impl NextState {
         slots: &[usize],
         action: impl Fn(usize) -> usize,
     ) -> Mat<f64> {
-        match &self.basis.rows {
-            Some(g) => Mat::from_fn(slots.len(), sys.num_slots, |i, c| {
-                let k = slots[i];
-                g[action(k)][(k, c)]
-            }),
-            None => self.dense_rows(sys, slots, action),
+        let Some(g) = &self.basis.rows else {
+            return self.dense_rows(sys, slots, action);
+        };
+        // the positions of each action's rows, then one column of each kept matrix at a time
+        let mut by_action: Vec<Vec<(usize, usize)>> = vec![Vec::new(); self.num_actions];
+        for (i, &k) in slots.iter().enumerate() {
+            by_action[action(k)].push((i, k));
         }
+        let mut out = Mat::<f64>::zeros(slots.len(), sys.num_slots);
+        for c in 0..sys.num_slots {
+            let dst = out.col_as_slice_mut(c);
+            for (rows, ga) in by_action.iter().zip(g) {
+                let src = ga.col_as_slice(c);
+                for &(i, k) in rows {
+                    dst[i] = src[k];
+                }
+            }
+        }
+        out
     }
 
     /// [`rows`](Self::rows), computed.

@@ -119,6 +119,20 @@ fn garnet_runs_give_the_pinned_criterion() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
+/// The MDP of Garnet `g` and its dataset `(h_e, d)`, as the experiment `config` draws them.
+fn run_data(
+    config: &ExperimentConfig,
+    env: &StandardEnvironment,
+    (g, h_e, d): (usize, usize, usize),
+) -> (rcal::mdp::SparseMdp, rcal::data::Demonstrations) {
+    let mdp = env.mdp(g, config.seed).unwrap();
+    let evaluator = Evaluator::new(&mdp).unwrap();
+    let expert =
+        DeterministicPolicy::new(evaluator.expert().policy.clone(), mdp.num_actions()).unwrap();
+    let demos = dataset(config, &mdp, &expert, g, h_e, d).unwrap();
+    (mdp, demos)
+}
+
 /// The samples of a `garnet-random` dataset with the true reward (what LSPI with the true reward
 /// fits on).
 fn true_reward_samples(
@@ -145,11 +159,7 @@ fn the_pinned_lspi_runs_cover_both_dense_systems() {
     let env = StandardEnvironment::of(&config);
     let mut kinds = Vec::new();
     for &(_, g, h_e, d, _) in PINNED.iter().filter(|p| p.0 == "lspi") {
-        let mdp = env.mdp(g, config.seed).unwrap();
-        let evaluator = Evaluator::new(&mdp).unwrap();
-        let expert =
-            DeterministicPolicy::new(evaluator.expert().policy.clone(), mdp.num_actions()).unwrap();
-        let demos = dataset(&config, &mdp, &expert, g, h_e, d).unwrap();
+        let (mdp, demos) = run_data(&config, &env, (g, h_e, d));
         let x = mdp.features().view();
         let phi = ald_pairs(x, mdp.num_actions(), &demos, &AldParams::default()).unwrap();
         let samples = true_reward_samples(&mdp, &demos);
@@ -175,13 +185,8 @@ fn cost_of_the_pinned_runs() {
     println!(
         "garnet states actions H_E samples nnz features iterations factorisations ald_ms lspi_ms policy_ms lu_gflop"
     );
-    for &(name, g, h_e, d, _) in PINNED.iter().filter(|p| p.0 == "lspi") {
-        let _ = name;
-        let mdp = env.mdp(g, config.seed).unwrap();
-        let evaluator = Evaluator::new(&mdp).unwrap();
-        let expert =
-            DeterministicPolicy::new(evaluator.expert().policy.clone(), mdp.num_actions()).unwrap();
-        let demos = dataset(&config, &mdp, &expert, g, h_e, d).unwrap();
+    for &(_, g, h_e, d, _) in PINNED.iter().filter(|p| p.0 == "lspi") {
+        let (mdp, demos) = run_data(&config, &env, (g, h_e, d));
         let x = mdp.features().view();
         let na = mdp.num_actions();
         let t0 = Instant::now();

@@ -86,19 +86,6 @@ impl Direct {
         }
     }
 
-    /// From here on the full system (the next-state solution failed its check).
-    fn switch_to_full(&mut self, sys: &System, num_actions: usize, gamma: f64) -> &mut Dense {
-        if let Direct::NextState(n) = self {
-            let mut d = Dense::new(sys.m, sys.phi.len(), num_actions, gamma, true);
-            d.factorisations = n.factorisations;
-            *self = Direct::Full(Box::new(d));
-        }
-        match self {
-            Direct::Full(d) => d,
-            Direct::NextState(_) => unreachable!("replaced above"),
-        }
-    }
-
     /// Solve `(A + ridge I) w = b` for `A` at `policy` (the greedy next action of each sample).
     pub(super) fn solve(
         &mut self,
@@ -107,15 +94,12 @@ impl Direct {
         ridge: f64,
         iteration: usize,
     ) -> Result<Vec<f64>> {
-        let (num_actions, gamma) = match self {
-            Direct::Full(d) => return d.solve(sys, policy, ridge, iteration),
-            Direct::NextState(n) => match n.solve(sys, policy, ridge) {
-                Some(w) => return Ok(w),
-                None => (n.num_actions, n.gamma),
-            },
-        };
-        self.switch_to_full(sys, num_actions, gamma)
-            .solve(sys, policy, ridge, iteration)
+        if let Direct::Full(d) = self {
+            return d.solve(sys, policy, ridge, iteration);
+        }
+        self.next_state_or_full(sys, policy, ridge, iteration, |n| {
+            n.solve(sys, policy, ridge)
+        })
     }
 
     /// The solution at the base for the system's own `b` (a fit resuming a shared base at
@@ -127,14 +111,35 @@ impl Direct {
         ridge: f64,
         iteration: usize,
     ) -> Result<Vec<f64>> {
-        let (num_actions, gamma) = match self {
-            Direct::Full(d) => return d.solve_at_base(sys, ridge, iteration),
-            Direct::NextState(n) => match n.solve_at_base(sys, policy, ridge) {
-                Some(w) => return Ok(w),
-                None => (n.num_actions, n.gamma),
-            },
-        };
-        self.switch_to_full(sys, num_actions, gamma)
-            .solve(sys, policy, ridge, iteration)
+        if let Direct::Full(d) = self {
+            return d.solve_at_base(sys, ridge, iteration);
+        }
+        self.next_state_or_full(sys, policy, ridge, iteration, |n| {
+            n.solve_at_base(sys, policy, ridge)
+        })
+    }
+
+    /// The next-state system's solution by `solve`; when it fails its check, the full system
+    /// from here on (its factorisation count continued), solved afresh.
+    fn next_state_or_full(
+        &mut self,
+        sys: &System,
+        policy: &[usize],
+        ridge: f64,
+        iteration: usize,
+        solve: impl FnOnce(&mut NextState) -> Option<Vec<f64>>,
+    ) -> Result<Vec<f64>> {
+        if let Direct::NextState(n) = self {
+            if let Some(w) = solve(n) {
+                return Ok(w);
+            }
+            let mut d = Dense::new(sys.m, sys.phi.len(), n.num_actions, n.gamma, true);
+            d.factorisations = n.factorisations;
+            *self = Direct::Full(Box::new(d));
+        }
+        match self {
+            Direct::Full(d) => d.solve(sys, policy, ridge, iteration),
+            Direct::NextState(_) => unreachable!("replaced above"),
+        }
     }
 }

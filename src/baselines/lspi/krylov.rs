@@ -7,11 +7,8 @@
 //! M = A + ridge I = (C + ridge I) - gamma Phi^T Phi'_pi,    C = Phi^T Phi.
 //! ```
 //!
-//! `P = C + ridge I` does not depend on the policy, and is block diagonal: each `phi(s_j, a_j)`
-//! has its support inside one block of contiguous active indices (the features of action `a_j`,
-//! for the Gaussian dictionaries, which are numbered action by action). The blocks are found from
-//! the samples' supports (overlapping index ranges merged) and each is factorised once per LSPI
-//! solve by Cholesky. Each LSTDQ system is then solved by restarted GMRES on `M P^{-1}` (right
+//! `P = C + ridge I` does not depend on the policy, and is block diagonal ([`Gram`], factorised
+//! once per LSPI solve by Cholesky, block by block). Each LSTDQ system is then solved by restarted GMRES on `M P^{-1}` (right
 //! preconditioning, so GMRES's residual is the true one), warm-started from the previous
 //! iteration's weights, with `M` applied through the sparse features (`Phi^T (Phi x - gamma
 //! Phi'_pi x) + ridge x`, about `6 n k` flops for `k` non-zeros per feature vector) instead of a
@@ -194,7 +191,9 @@ mod tests {
     use rand::Rng;
 
     use super::*;
-    use crate::baselines::lspi::test_problem::{NUM_ACTIONS, dense_m, problem};
+    use crate::baselines::lspi::test_problem::{
+        NUM_ACTIONS, dense_m, duplicate_first_centre, problem,
+    };
     use crate::baselines::lspi::{LinearSolver, Lspi};
     use crate::rng::seeded;
 
@@ -280,8 +279,7 @@ mod tests {
     fn a_singular_block_is_refused() {
         // ridge 0 and a centre of action 0 given twice: two equal columns in C's first block
         let (x, mut phi, samples) = problem(6);
-        let c0 = phi.dictionary.centre(0).0.to_vec();
-        phi.dictionary.push(0, &c0).unwrap();
+        duplicate_first_centre(&mut phi);
         let lspi = Lspi {
             ridge: 0.0,
             ..Lspi::default()

@@ -160,8 +160,8 @@ impl NextState {
     }
 
     /// Rows `slots` of `K` with the greedy action `action(s')` at each: `e_{s'}^T - gamma
-    /// phi(s', a)^T H`, the rows of one action as one dense product over the range of their
-    /// supports (the features of one action are contiguous in the Gaussian dictionaries).
+    /// phi(s', a)^T H`, copied from the rows kept for every action, or computed
+    /// ([`dense_rows`](Self::dense_rows)) when they are not kept.
     fn rows(
         &self,
         sys: &Transitions,
@@ -189,7 +189,9 @@ impl NextState {
         out
     }
 
-    /// [`rows`](Self::rows), computed.
+    /// [`rows`](Self::rows), computed: the rows of one action as one dense product over the
+    /// range of their supports (the features of one action are contiguous in the Gaussian
+    /// dictionaries).
     fn dense_rows(
         &self,
         sys: &Transitions,
@@ -413,7 +415,7 @@ mod tests {
     use super::*;
     use crate::baselines::lspi::direct::Direct;
     use crate::baselines::lspi::test_problem::{
-        NUM_ACTIONS, dense_m, policies, problem, problem_reaching,
+        NUM_ACTIONS, dense_m, duplicate_first_centre, policies, problem, problem_reaching,
     };
     use crate::baselines::lspi::{LinearSolver, Lspi};
 
@@ -544,8 +546,7 @@ mod tests {
         assert!(matches!(d, Direct::Full(_)));
         // few next states, but ridge 0 and a centre given twice: P is singular
         let (x, mut phi, samples) = problem_reaching(26, 60);
-        let c0 = phi.dictionary.centre(0).0.to_vec();
-        phi.dictionary.push(0, &c0).unwrap();
+        duplicate_first_centre(&mut phi);
         let lspi = Lspi {
             ridge: 0.0,
             ..Lspi::default()

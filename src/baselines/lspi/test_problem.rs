@@ -51,6 +51,13 @@ pub(super) fn problem_reaching(
     (x, GaussianPairs { dictionary: d }, samples)
 }
 
+/// The first centre of action 0 given twice: with `ridge = 0`, two equal columns in the first
+/// block of `Phi^T Phi`.
+pub(super) fn duplicate_first_centre(phi: &mut GaussianPairs) {
+    let c0 = phi.dictionary.centre(0).0.to_vec();
+    phi.dictionary.push(0, &c0).unwrap();
+}
+
 /// A random greedy action per next state, then `steps` policies each changing the action of
 /// about 5% of the next states; every policy is given per sample.
 pub(super) fn policies(sys: &System, steps: usize, seed: u64) -> Vec<Vec<usize>> {

@@ -100,6 +100,47 @@ pub fn sparse_dot(entries: &[(usize, f64)], w: &[f64]) -> f64 {
         .fold(SPARSE_DOT_ZERO, |sum, &(i, v)| sum + v * w[i])
 }
 
+/// [`sparse_dot`] of `L` entry lists at once, bit for bit: each sum keeps its own order, and
+/// the `L` chains of additions interleave (one chain waits on each of its additions; independent
+/// chains keep the adder busy).
+#[inline]
+pub fn sparse_dots<const L: usize>(lists: [&[(usize, f64)]; L], w: &[f64]) -> [f64; L] {
+    let n = lists.iter().map(|l| l.len()).min().unwrap_or(0);
+    let heads = lists.map(|l| &l[..n]);
+    let mut sums = [SPARSE_DOT_ZERO; L];
+    for i in 0..n {
+        for (sum, head) in sums.iter_mut().zip(&heads) {
+            let (j, v) = head[i];
+            *sum += v * w[j];
+        }
+    }
+    for (sum, list) in sums.iter_mut().zip(&lists) {
+        for &(j, v) in &list[n..] {
+            *sum += v * w[j];
+        }
+    }
+    sums
+}
+
+/// `out[i] = sparse_dot(list(i), w)` for every `i < out.len()`, bit for bit, four sums at a
+/// time ([`sparse_dots`]).
+pub fn sparse_dots_into<'a>(
+    list: impl Fn(usize) -> &'a [(usize, f64)],
+    w: &[f64],
+    out: &mut [f64],
+) {
+    let mut chunks = out.chunks_exact_mut(4);
+    let mut at = 0;
+    for chunk in &mut chunks {
+        let lists = [list(at), list(at + 1), list(at + 2), list(at + 3)];
+        chunk.copy_from_slice(&sparse_dots(lists, w));
+        at += 4;
+    }
+    for (i, o) in chunks.into_remainder().iter_mut().enumerate() {
+        *o = sparse_dot(list(at + i), w);
+    }
+}
+
 /// The start of the sums of [`sparse_dot`]: `-0.0`, the neutral element of addition (as in the
 /// standard library's `Sum` for `f64`), so an empty or all-zero sum keeps the sign of its terms.
 const SPARSE_DOT_ZERO: f64 = -0.0;
@@ -815,6 +856,43 @@ mod tests {
             );
             assert_eq!(got, expected, "d = {d}");
         }
+    }
+
+    #[test]
+    fn interleaved_sparse_dots_are_sparse_dots_bit_for_bit() {
+        use rand::Rng;
+        let mut rng = crate::rng::seeded(7);
+        // weights of mixed magnitudes and signed zeros, so that the order of the additions shows
+        let w: Vec<f64> = (0..50)
+            .map(|i| match i % 7 {
+                0 => 0.0,
+                1 => -0.0,
+                _ => rng.random_range(-1.0..1.0) * 10f64.powi(rng.random_range(-8..8)),
+            })
+            .collect();
+        let lists: Vec<Vec<(usize, f64)>> = (0..23)
+            .map(|k| {
+                // lengths 0 to 40 (the chains' common part and their tails), indices repeated
+                (0..(k * 7) % 41)
+                    .map(|_| (rng.random_range(0..50), rng.random_range(-2.0..2.0)))
+                    .collect()
+            })
+            .collect();
+        let expected: Vec<u64> = lists.iter().map(|l| sparse_dot(l, &w).to_bits()).collect();
+        for n in [0, 1, 3, 4, 5, 8, 23] {
+            let mut out = vec![f64::NAN; n];
+            sparse_dots_into(|i| &lists[i], &w, &mut out);
+            let bits: Vec<u64> = out.iter().map(|v| v.to_bits()).collect();
+            assert_eq!(bits, expected[..n], "{n} sums");
+        }
+        let [a, b, c] = sparse_dots([&lists[5], &[], &lists[9]], &w);
+        assert_eq!(a.to_bits(), expected[5]);
+        assert_eq!(b.to_bits(), (-0.0f64).to_bits(), "an empty sum is -0.0");
+        assert_eq!(c.to_bits(), expected[9]);
+        // an independent value: 2 * 0.5 + 1 * 0.25 + 3 * (-0.125)
+        let w2 = [0.5, 0.25, -0.125];
+        let [d] = sparse_dots([&[(0, 2.0), (1, 1.0), (2, 3.0)]], &w2);
+        assert_eq!(d, 0.875);
     }
 
     #[test]

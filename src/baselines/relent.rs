@@ -30,7 +30,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use super::FeatureSpec;
-use super::features::{Features, sparse_dot};
+use super::features::{Features, sparse_dots_into};
 use super::irl::{Irl, PairReward, Reward, merge_sparse, trajectories};
 use crate::base::sign;
 use crate::data::{DataError, Demonstrations, Transition};
@@ -171,7 +171,8 @@ impl RelativeEntropyProblem {
     }
 
     fn log_partition(&self, theta: &[f64]) -> (f64, Vec<f64>) {
-        let scores: Vec<f64> = self.samples.iter().map(|f| sparse_dot(f, theta)).collect();
+        let mut scores = vec![0.0; self.samples.len()];
+        sparse_dots_into(|k| &self.samples[k], theta, &mut scores);
         let max = scores.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let total: f64 = scores.iter().map(|s| (s - max).exp()).sum();
         (max + total.ln(), scores)

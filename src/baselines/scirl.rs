@@ -34,7 +34,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use super::FeatureSpec;
-use super::features::{StateFeatures, sparse_dot};
+use super::features::{StateFeatures, sparse_dots_into};
 use super::irl::{Irl, Reward, StateReward, trajectories};
 use crate::base::argmax_lowest;
 use crate::data::{DataError, Demonstrations, Transition};
@@ -188,8 +188,9 @@ impl ScirlProblem {
         let mut g = vec![0.0; self.dim];
         let mut values = vec![0.0; self.num_actions];
         let mut j = 0.0;
-        for r in &self.rows {
-            let v = sparse_dot(&r.mu, theta);
+        let mut dots = vec![0.0; self.rows.len()];
+        sparse_dots_into(|i| &self.rows[i].mu, theta, &mut dots);
+        for (r, &v) in self.rows.iter().zip(&dots) {
             for (a, q) in values.iter_mut().enumerate() {
                 *q = if a == r.action {
                     v

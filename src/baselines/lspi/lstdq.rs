@@ -11,7 +11,7 @@ use ndarray::ArrayView2;
 
 use super::{Lspi, LspiSolution, Sample};
 use crate::baselines::BaselineError;
-use crate::baselines::features::{Features, sparse_dot};
+use crate::baselines::features::{Features, sparse_dots};
 use crate::error::Result;
 
 /// The LSTDQ system restricted to the active features, with the sparse feature vectors cached:
@@ -233,12 +233,24 @@ impl System {
         w: &[f64],
     ) -> f64 {
         let mut aw: Vec<f64> = w.iter().map(|&x| ridge * x).collect();
-        for (j, phi) in self.phi.iter().enumerate() {
-            let next = &self.next[self.slots[j] * num_actions + policy[j]];
-            let s = sparse_dot(phi, w) - gamma * sparse_dot(next, w);
+        let next = |j: usize| self.next[self.slots[j] * num_actions + policy[j]].as_slice();
+        let mut add = |phi: &[(usize, f64)], s: f64| {
             for &(p, v) in phi {
                 aw[p] += s * v;
             }
+        };
+        // two samples' four sums at a time (the scatters in sample order, as one at a time)
+        let mut pairs = self.phi.chunks_exact(2);
+        let mut j = 0;
+        for pair in &mut pairs {
+            let [p0, n0, p1, n1] = sparse_dots([&pair[0], next(j), &pair[1], next(j + 1)], w);
+            add(&pair[0], p0 - gamma * n0);
+            add(&pair[1], p1 - gamma * n1);
+            j += 2;
+        }
+        if let [phi] = pairs.remainder() {
+            let [p, n] = sparse_dots([phi, next(j)], w);
+            add(phi, p - gamma * n);
         }
         aw.iter()
             .zip(&self.b)

@@ -95,7 +95,7 @@ use ndarray::ArrayView2;
 use serde::{Deserialize, Serialize};
 
 use super::BaselineError;
-use super::features::{Features, sparse_dot};
+use super::features::{Features, sparse_dots_into};
 use crate::base::argmax_lowest;
 use crate::data::{DataError, check_transition};
 use crate::error::Result;
@@ -374,7 +374,8 @@ impl Lspi {
         let mut krylov_iterations = 0;
         let mut w = vec![0.0; sys.m];
         let mut dense_state: Option<Direct> = None;
-        let mut scores = vec![0.0; num_actions];
+        // q(s', a) at every distinct next state and action, `k * num_actions + a`
+        let mut scores = vec![0.0; sys.num_slots * num_actions];
         let mut last_change = f64::INFINITY;
         // (greedy action at each distinct next state, weights) of iterations 1, 2, ...
         let mut history: Vec<(Vec<usize>, Vec<f64>)> = Vec::new();
@@ -387,13 +388,11 @@ impl Lspi {
                 .sqrt()
         };
         for iteration in 1..=self.max_iterations {
-            let mut greedy = Vec::with_capacity(sys.num_slots);
-            for k in 0..sys.num_slots {
-                for (a, q) in scores.iter_mut().enumerate() {
-                    *q = sparse_dot(&sys.next[k * num_actions + a], &w);
-                }
-                greedy.push(argmax_lowest(&scores));
-            }
+            sparse_dots_into(|i| &sys.next[i], &w, &mut scores);
+            let greedy: Vec<usize> = scores
+                .chunks_exact(num_actions)
+                .map(argmax_lowest)
+                .collect();
             // The policy determines the system: a policy seen at iteration j gives w_j again,
             // and the iterates cycle with period `iteration - j` from there.
             if let Some(j) = history.iter().position(|(g, _)| *g == greedy) {

@@ -49,7 +49,7 @@ use super::check_solution;
 use super::gram::Gram;
 use super::lstdq::{System, Transitions};
 use super::woodbury::{Lu, WOODBURY_MAX_RANK, row_norm};
-use crate::baselines::features::sparse_dot;
+use crate::baselines::features::sparse_dots_into;
 
 /// The policy-free part: `P`'s factors, `H = P^{-1} Y`, and the rows of `K` at every action.
 struct Basis {
@@ -272,9 +272,9 @@ impl NextState {
             self.basis.gram.solve_in_place(&mut self.pb);
         }
         // r = Z_pi^T P^{-1} b
-        let mut y: Vec<f64> = (0..n1)
-            .map(|k| sparse_dot(&sys.next[k * self.num_actions + policy[k]], &self.pb))
-            .collect();
+        let mut y = vec![0.0; n1];
+        let na = self.num_actions;
+        sparse_dots_into(|k| &sys.next[k * na + policy[k]], &self.pb, &mut y);
         base.lu.solve(ColMut::from_slice_mut(&mut y).as_mat_mut());
         let changed: Vec<usize> = (0..n1).filter(|&k| policy[k] != base.policy[k]).collect();
         let x = if changed.is_empty() {

@@ -14,6 +14,15 @@ pub(crate) struct Grid {
     pub(crate) strides: Vec<usize>,
 }
 
+/// The magnitude bound of the coordinates, centres and reach of [`Grid::lattice`]: squares and
+/// sums of a few such numbers stay far below `2^53`, so `f64` holds them exactly.
+pub(crate) const LATTICE_MAX: i64 = 1 << 20;
+
+/// `x` as a whole number of magnitude at most [`LATTICE_MAX`], else `None`.
+pub(crate) fn whole(x: f64) -> Option<i64> {
+    (x.abs() <= LATTICE_MAX as f64 && x.fract() == 0.0).then_some(x as i64)
+}
+
 impl Grid {
     /// The grid of the first `d` columns of the `n` rows of `features` (row-major, `stride`
     /// values per row), or `None` when they are not one (`n` below 2 or `d` zero included). One
@@ -113,6 +122,85 @@ impl Grid {
                 // the values increase: every later term is larger
                 break;
             }
+        }
+    }
+
+    /// The grid as an integer lattice: per column, its first value, when every column's values
+    /// are consecutive whole numbers of magnitude at most [`LATTICE_MAX`] (the Garnets'
+    /// coordinates `0, 1, ..., x_i - 1`), else `None`. On such a grid every squared distance
+    /// to a whole-number centre of the same bound is a whole number summed exactly in `f64`,
+    /// whatever the order, so [`for_each_run_within`](Self::for_each_run_within) can find the
+    /// rows of a ball in integer arithmetic.
+    pub(crate) fn lattice(&self) -> Option<Vec<i64>> {
+        self.values
+            .iter()
+            .map(|v| {
+                let first = whole(v[0])?;
+                v.iter()
+                    .enumerate()
+                    .all(|(p, &x)| whole(x) == Some(first + p as i64))
+                    .then_some(first)
+            })
+            .collect()
+    }
+
+    /// On a lattice grid (`first` from [`lattice`](Self::lattice)), the rows within squared
+    /// distance `reach` of the whole-number point `centre`, as runs along the last column: for
+    /// each run, `f(r, t, len, partial)` stands for the rows `r + k`, `k < len`, whose squared
+    /// distance is `partial + (t + k)^2`. These are the rows, and the distances, of
+    /// [`for_each_within`](Self::for_each_within) with any `r2` whose floor is `reach`: the
+    /// distances are whole numbers summed exactly, so `d2 <= r2` exactly when `d2 <= reach`.
+    /// Runs come in increasing `r`. `centre` and `reach` are within [`LATTICE_MAX`].
+    pub(crate) fn for_each_run_within(
+        &self,
+        first: &[i64],
+        centre: &[i64],
+        reach: i64,
+        mut f: impl FnMut(usize, i64, usize, i64),
+    ) {
+        debug_assert!(reach >= 0 && reach <= LATTICE_MAX);
+        self.runs(0, 0, 0, first, centre, reach, &mut f);
+    }
+
+    /// [`for_each_run_within`](Self::for_each_run_within) from column `c` on, the earlier
+    /// columns fixed at the rows from `base` with the squared distance `partial`.
+    #[allow(clippy::too_many_arguments)]
+    fn runs(
+        &self,
+        c: usize,
+        base: usize,
+        partial: i64,
+        first: &[i64],
+        centre: &[i64],
+        reach: i64,
+        f: &mut impl FnMut(usize, i64, usize, i64),
+    ) {
+        let len = self.values[c].len() as i64;
+        // the centre's position in this column (possibly off the grid) and the widest offset
+        // the remaining distance allows
+        let q = centre[c] - first[c];
+        let span = (reach - partial).isqrt();
+        let (lo, hi) = ((q - span).max(0), (q + span).min(len - 1));
+        if lo > hi {
+            return;
+        }
+        if c + 1 == self.values.len() {
+            // the last column's stride is 1
+            f(base + lo as usize, lo - q, (hi - lo + 1) as usize, partial);
+            return;
+        }
+        let stride = self.strides[c];
+        for p in lo..=hi {
+            let t = p - q;
+            self.runs(
+                c + 1,
+                base + p as usize * stride,
+                partial + t * t,
+                first,
+                centre,
+                reach,
+                f,
+            );
         }
     }
 
@@ -248,6 +336,51 @@ mod tests {
         let mut none = 0;
         grid.for_each_within(&[f64::NAN, 0.0, 0.0], 10.0, |_, _| none += 1);
         assert_eq!(none, 0);
+    }
+
+    #[test]
+    fn lattice_runs_are_the_rows_and_distances_of_the_ball() {
+        // consecutive whole numbers from -2, 0 and 3: a lattice; centres on it, beside it and
+        // far off it, reaches from 0 up; every run's rows and distances against the float ball
+        let values = vec![
+            (-2..3).map(f64::from).collect::<Vec<_>>(),
+            (0..3).map(f64::from).collect(),
+            (3..7).map(f64::from).collect(),
+        ];
+        let x = grid_rows(&values, 0);
+        let grid = Grid::of(&x, 60, 3, 3).unwrap();
+        let first = grid.lattice().expect("a lattice");
+        assert_eq!(first, vec![-2, 0, 3]);
+        for centre in [[0, 1, 4], [-2, 0, 3], [5, -1, 9], [30, 0, 0], [-4, 2, 6]] {
+            for r2 in [0.0, 1.0, 2.5, 5.0, 9.99, 40.0] {
+                let reach = f64::floor(r2) as i64;
+                let mut seen = Vec::new();
+                grid.for_each_run_within(&first, &centre, reach, |r, t, len, partial| {
+                    for k in 0..len {
+                        let t = t + k as i64;
+                        seen.push((r + k, ((partial + t * t) as f64).to_bits()));
+                    }
+                });
+                let float_centre = centre.map(|c| c as f64);
+                let mut expected = Vec::new();
+                grid.for_each_within(&float_centre, r2, |r, d2| expected.push((r, d2.to_bits())));
+                assert_eq!(seen, expected, "centre {centre:?}, r2 {r2}");
+            }
+        }
+        // the float ball of the far centre is empty; of the widest reach, not
+        let mut all = 0;
+        grid.for_each_run_within(&first, &[0, 1, 4], 100, |_, _, len, _| all += len);
+        assert_eq!(all, 60, "a reach past the grid's diameter visits every row");
+        // not lattices: a gap, a fraction, a value past the bound
+        for bad in [
+            vec![vec![0.0, 2.0], vec![0.0, 1.0]],
+            vec![vec![0.5, 1.5], vec![0.0, 1.0]],
+            vec![vec![0.0, 1.0], vec![2e6, 2e6 + 1.0]],
+        ] {
+            let x = grid_rows(&bad, 0);
+            let grid = Grid::of(&x, 4, 2, 2).unwrap();
+            assert_eq!(grid.lattice(), None, "{bad:?}");
+        }
     }
 
     #[test]

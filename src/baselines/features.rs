@@ -25,7 +25,7 @@ use std::fmt::Debug;
 use ndarray::ArrayView2;
 use serde::{Deserialize, Serialize};
 
-use crate::grid::Grid;
+use crate::grid::{Grid, LATTICE_MAX, whole};
 
 /// Gaussian feature values below this are dropped (relative to the kernel's maximum, 1).
 pub const DEFAULT_CUTOFF: f64 = 1e-12;
@@ -469,14 +469,41 @@ impl Dictionary {
         let d = self.state_dim;
         debug_assert_eq!(grid.values.len(), d);
         let rows: usize = grid.values.iter().map(Vec::len).product();
-        for r in 0..rows {
-            out[r * stride] = SPARSE_DOT_ZERO;
-        }
+        // the sums in a contiguous buffer (a tenth of `out`'s span with ten actions), copied
+        // out at the end
+        let mut sums = vec![SPARSE_DOT_ZERO; rows];
         let table = &*NEG_EXP;
+        // a lattice grid (the Garnets'): whole-number centres find their rows in integer
+        // arithmetic, and read `k(x, c) w` from a table of the whole distances
+        let lattice = grid.lattice();
+        let reach = self.radius2.floor();
+        let reach = (reach <= LATTICE_MAX as f64).then_some(reach as i64);
+        let mut centre = vec![0i64; d];
+        let mut terms = Vec::new();
         for (c, &wk) in self.coords[group].chunks_exact(d).zip(w) {
-            grid.for_each_within(c, self.radius2, |r, d2| {
-                out[r * stride] += neg_exp(d2, table) * wk;
-            });
+            if let (Some(first), Some(reach)) = (&lattice, reach)
+                && c.iter()
+                    .zip(&mut centre)
+                    .all(|(&x, q)| whole(x).map(|v| *q = v).is_some())
+            {
+                // the term `neg_exp(d2) * wk` of every whole distance `d2 <= reach`: the
+                // product the general path computes, so the same bits
+                terms.clear();
+                terms.extend((0..=reach).map(|j| neg_exp(j as f64, table) * wk));
+                grid.for_each_run_within(first, &centre, reach, |r, t, len, partial| {
+                    for (k, sum) in sums[r..r + len].iter_mut().enumerate() {
+                        let t = t + k as i64;
+                        *sum += terms[(partial + t * t) as usize];
+                    }
+                });
+            } else {
+                grid.for_each_within(c, self.radius2, |r, d2| {
+                    sums[r] += neg_exp(d2, table) * wk;
+                });
+            }
+        }
+        for (r, sum) in sums.into_iter().enumerate() {
+            out[r * stride] = sum;
         }
     }
 
@@ -941,7 +968,8 @@ mod tests {
     fn grid_states_are_scored_centre_by_centre_bit_for_bit() {
         // every state of a grid (the Garnets' states), centres on and off it, weights of both
         // signs with zeros, and a group of zero weights: `dots_all` (by the centres' balls)
-        // against `dots` state by state, bit for bit, at three cutoffs
+        // against `dots` state by state, bit for bit, at three cutoffs; the whole-number grids and
+        // centres take the lattice path, the others the float one
         for (d, width, step) in [(1, 12, 1.0), (2, 6, 1.0), (3, 5, 0.5), (5, 3, 1.0)] {
             for cutoff in [1e-12, 1e-3, 0.0] {
                 let mut dict = Dictionary::new(d, 3, cutoff).unwrap();
@@ -970,11 +998,14 @@ mod tests {
                     })
                     .collect();
                 let n = width.pow(d as u32);
+                // whole-number grids start at -1 (a lattice away from the origin)
+                let origin = if step == 1.0 { -1.0 } else { 0.0 };
                 let states = ndarray::Array2::from_shape_fn((n, d), |(s, i)| {
-                    ((s / width.pow((d - 1 - i) as u32)) % width) as f64 * step
+                    ((s / width.pow((d - 1 - i) as u32)) % width) as f64 * step + origin
                 });
                 let flat = states.as_slice().unwrap();
-                assert!(Grid::of(flat, n, d, d).is_some(), "d = {d}: a grid");
+                let grid = Grid::of(flat, n, d, d).expect("a grid");
+                assert_eq!(grid.lattice().is_some(), step == 1.0, "d = {d}: a lattice");
                 let context = format!("d = {d}, cutoff = {cutoff}");
                 assert_dots_all_are_dots(&features, &states, &weights, 3, &context);
             }

@@ -17,6 +17,23 @@
 //! the cutoff ([`DEFAULT_CUTOFF`]) are zero, and the forward
 //! substitution starts at the first centre within reach.
 //!
+//! ## Points on the integer lattice
+//! On distinct points of `Z^d` (the Garnets' states), every residual is at least
+//! `theta^d - tail`, where `theta = sum_{k in Z} (-1)^k e^{-k^2} = 0.30062...` is the minimum of the
+//! symbol of the one-dimensional kernel `exp(-(i - j)^2)` on the integers: the kernel matrix of
+//! any finite set of lattice points is a principal submatrix of the product of `d` such Laurent
+//! operators, so its smallest eigenvalue is at least `theta^d`; the residual of a point is the
+//! Schur complement of its diagonal entry, at least the smallest eigenvalue of the kernel
+//! matrix of the kept points and that point; and the values the cutoff drops change that
+//! eigenvalue by at most their largest row sum, the kernel's `tail` over the lattice points
+//! beyond the cutoff. For `d <= 5` and a cutoff of at most `1e-9` the tail is below `1e-5`
+//! (a test counts it), so with `nu < theta^d / 2` (the default `1e-3` for `d <= 5`:
+//! `theta^5 = 0.00246`) every point is kept with a margin of at least `1.2e-3`, far above the
+//! rounding of the substitutions (about `1e-10` for the kernel's condition number, at most
+//! `7,100` for `d = 5`). [`ald_pairs`] and [`ald_states`] then keep every point without
+//! running the scan (`keeps_every_point`): the same dictionary, bit for bit, since it holds
+//! the points themselves in order.
+//!
 //! ## References
 //! - Y. Engel, S. Mannor, R. Meir. The kernel recursive least-squares algorithm.
 //!   *IEEE Transactions on Signal Processing* 52(8), 2004.
@@ -30,6 +47,7 @@ use super::BaselineError;
 use super::features::{DEFAULT_CUTOFF, Dictionary, GaussianPairs, GaussianStates};
 use crate::data::Demonstrations;
 use crate::error::Result;
+use crate::grid::whole;
 use crate::params::{ParamError, ParamGuard};
 
 /// Parameters of the ALD scan.
@@ -399,12 +417,63 @@ fn row(features: &ArrayView2<'_, f64>, s: usize) -> Vec<f64> {
     features.row(s).to_vec()
 }
 
+/// A lower bound of `theta = sum_{k in Z} (-1)^k e^{-k^2} = 0.3006258...`, the smallest value of
+/// the symbol of the kernel `exp(-(i - j)^2)` on the integers (see the module's docs).
+pub(crate) const LATTICE_THETA: f64 = 0.3006;
+
+/// The largest state dimension for which [`keeps_every_point`] applies (the cutoff's tail is
+/// bounded for these).
+pub(crate) const LATTICE_MAX_DIM: usize = 5;
+
+/// The largest cutoff for which [`keeps_every_point`] applies.
+pub(crate) const LATTICE_MAX_CUTOFF: f64 = 1e-9;
+
+/// Whether the ALD scan with `params`, from an empty dictionary, keeps every point of every
+/// group of `groups` (the points of each group in scan order, `d` coordinates each), proven
+/// without running it: `d` is 1 to [`LATTICE_MAX_DIM`], the cutoff at most
+/// [`LATTICE_MAX_CUTOFF`], `nu` below half of [`LATTICE_THETA`]`^d`, and the points of each
+/// group distinct points of the integer lattice (see the module's docs). `false` says nothing:
+/// the scan decides.
+pub(crate) fn keeps_every_point(groups: &[Vec<Vec<f64>>], d: usize, params: &AldParams) -> bool {
+    if !(1..=LATTICE_MAX_DIM).contains(&d)
+        || !(params.cutoff <= LATTICE_MAX_CUTOFF)
+        || !(params.nu < 0.5 * LATTICE_THETA.powi(d as i32))
+    {
+        return false;
+    }
+    groups.iter().all(|points| {
+        let mut seen = HashSet::with_capacity(points.len());
+        points.iter().all(|x| {
+            x.len() == d
+                && x.iter()
+                    .map(|&v| whole(v))
+                    .collect::<Option<Vec<i64>>>()
+                    .is_some_and(|p| seen.insert(p))
+        })
+    })
+}
+
+/// The dictionary of a fresh `ald` that keeps every point of `groups` (group `g`'s points in
+/// order): what offering them would give when [`keeps_every_point`] holds.
+fn keep_every_point(ald: Ald, groups: &[Vec<Vec<f64>>]) -> Result<Dictionary> {
+    debug_assert!(ald.is_empty());
+    let mut dictionary = ald.finish();
+    for (g, points) in groups.iter().enumerate() {
+        for x in points {
+            dictionary.push(g, x).map_err(BaselineError::Features)?;
+        }
+    }
+    Ok(dictionary)
+}
+
 /// The Gaussian state-action features of the ALD dictionary over the de-duplicated
 /// `(s_j, a_j)` of `D_P`, scanned in order (expert transitions first).
 ///
 /// The actions' dictionaries are independent, so each action's points are offered together
 /// ([`Ald::offer_all`]), in their order in `D_P`: the same dictionary as offering every point
-/// in turn, bit for bit.
+/// in turn, bit for bit. Distinct points of the integer lattice (the Garnets' states, with
+/// `d <= 5` and the default `nu` and cutoff) are all kept, provably, without the scan (see the
+/// module's docs).
 pub fn ald_pairs(
     features: ArrayView2<'_, f64>,
     num_actions: usize,
@@ -425,6 +494,11 @@ pub fn ald_pairs(
             }
         }
     }
+    if keeps_every_point(&by_action, features.ncols(), params) {
+        return Ok(GaussianPairs {
+            dictionary: keep_every_point(ald, &by_action)?,
+        });
+    }
     for (a, points) in by_action.iter().enumerate() {
         ald.offer_all(a, points)?;
     }
@@ -434,7 +508,8 @@ pub fn ald_pairs(
 }
 
 /// The Gaussian state features of the ALD dictionary over the de-duplicated states `s_j` of
-/// `D_P`, scanned in order (the same kernel without the action).
+/// `D_P`, scanned in order (the same kernel without the action; on the integer lattice, every
+/// point kept without the scan, as in [`ald_pairs`]).
 pub fn ald_states(
     features: ArrayView2<'_, f64>,
     demos: &Demonstrations,
@@ -447,7 +522,13 @@ pub fn ald_states(
         .filter(|t| seen.insert(t.state))
         .map(|t| row(&features, t.state))
         .collect();
-    ald.offer_all(0, &points)?;
+    let groups = [points];
+    if keeps_every_point(&groups, features.ncols(), params) {
+        return Ok(GaussianStates {
+            dictionary: keep_every_point(ald, &groups)?,
+        });
+    }
+    ald.offer_all(0, &groups[0])?;
     Ok(GaussianStates {
         dictionary: ald.finish(),
     })
@@ -558,6 +639,137 @@ mod tests {
             .unwrap_err();
         assert!(e.to_string().contains("not finite"), "{e}");
         assert!(ald.is_empty());
+    }
+
+    /// `theta = sum_k (-1)^k e^{-k^2}` from its series.
+    fn theta() -> f64 {
+        (-30i32..=30)
+            .map(|k| f64::from(if k % 2 == 0 { 1 } else { -1 }) * (-f64::from(k * k)).exp())
+            .sum()
+    }
+
+    /// The constants of the lattice argument: `LATTICE_THETA` just below `theta`, and the
+    /// kernel's tail beyond the largest cutoff (the sum of `exp(-||k||^2)` over the points `k`
+    /// of `Z^d` whose value is below it), counted point by point, below `1e-5` for every
+    /// dimension covered, against the margin `theta^d / 2` of at least `1.2e-3`.
+    #[test]
+    fn the_lattice_bound_constants_hold() {
+        let t = theta();
+        assert!((0.300625..0.300626).contains(&t), "{t}");
+        assert!(LATTICE_THETA < t && t - LATTICE_THETA < 1e-4);
+        let limit = -LATTICE_MAX_CUTOFF.ln();
+        for d in 1..=LATTICE_MAX_DIM {
+            // counts[r]: the points of Z^d with ||k||^2 = r, up to r = 200 (e^-200 is nothing)
+            let top = 200usize;
+            let mut counts = vec![0u64; top + 1];
+            counts[0] = 1;
+            for _ in 0..d {
+                let mut next = vec![0u64; top + 1];
+                for (r, &c) in counts.iter().enumerate().filter(|e| *e.1 > 0) {
+                    for k in -15i64..=15 {
+                        let r2 = r + (k * k) as usize;
+                        if r2 <= top {
+                            next[r2] += c;
+                        }
+                    }
+                }
+                counts = next;
+            }
+            let tail: f64 = counts
+                .iter()
+                .enumerate()
+                .filter(|&(r, _)| r as f64 > limit)
+                .map(|(r, &c)| c as f64 * (-(r as f64)).exp())
+                .sum();
+            let margin = 0.5 * LATTICE_THETA.powi(d as i32);
+            assert!(tail < 1e-5, "d = {d}: tail {tail:e}");
+            assert!(margin - tail > 1.2e-3, "d = {d}: margin {margin:e}");
+            // the default nu is covered
+            assert!(AldParams::default().nu < margin, "d = {d}");
+        }
+    }
+
+    /// On distinct lattice points (a full block of the lattice, the densest set, and points
+    /// drawn in a box), the scan keeps every point with every residual at least `theta^d` less
+    /// the tail, as the module's bound says; `keeps_every_point` holds, and keeping every point
+    /// gives the scan's dictionary. Off the lattice, with a repeated point, past the dimension,
+    /// the cutoff or `nu` it does not hold; and on a grid of spacing 0.3, where the scan drops
+    /// points, it does not hold either.
+    #[test]
+    fn distinct_lattice_points_are_all_kept() {
+        let mut rng = seeded(19);
+        let t = theta();
+        let params = AldParams::default();
+        for d in 1..=LATTICE_MAX_DIM {
+            let width: usize = [60, 12, 6, 4, 3][d - 1];
+            let block: Vec<Vec<f64>> = (0..width.pow(d as u32))
+                .map(|r| {
+                    (0..d)
+                        .map(|i| ((r / width.pow(i as u32)) % width) as f64 - 1.0)
+                        .collect()
+                })
+                .collect();
+            let mut seen = HashSet::new();
+            let mut drawn = Vec::new();
+            while drawn.len() < 150.min(10usize.pow(d as u32) / 2) {
+                let x: Vec<i64> = (0..d).map(|_| rng.random_range(0..10)).collect();
+                if seen.insert(x.clone()) {
+                    drawn.push(x.into_iter().map(|v| v as f64).collect::<Vec<f64>>());
+                }
+            }
+            let groups = vec![block, drawn];
+            assert!(keeps_every_point(&groups, d, &params), "d = {d}");
+            let mut scan = Ald::new(d, 2, &params).unwrap();
+            let mut lowest = f64::INFINITY;
+            for (g, points) in groups.iter().enumerate() {
+                for x in points {
+                    let (delta, kept) = scan.offer(g, x).unwrap();
+                    assert!(kept, "d = {d}, group {g}, {x:?}: {delta}");
+                    lowest = lowest.min(delta);
+                }
+            }
+            assert!(lowest >= t.powi(d as i32) - 1e-5, "d = {d}: {lowest}");
+            let direct = keep_every_point(Ald::new(d, 2, &params).unwrap(), &groups).unwrap();
+            assert_eq!(direct, scan.finish(), "d = {d}");
+        }
+        let lattice = vec![vec![vec![0.0, 1.0], vec![1.0, 1.0], vec![2.0, 0.0]]];
+        assert!(keeps_every_point(&lattice, 2, &params));
+        let mut fraction = lattice.clone();
+        fraction[0][1][0] = 0.5;
+        let mut repeated = lattice.clone();
+        repeated[0].push(vec![0.0, 1.0]);
+        for (case, groups, d, p) in [
+            ("a fraction", fraction, 2, params),
+            ("a repeated point", repeated, 2, params),
+            ("a sixth dimension", vec![vec![vec![0.0; 6]]], 6, params),
+            (
+                "a cutoff of 1e-6",
+                lattice.clone(),
+                2,
+                AldParams {
+                    cutoff: 1e-6,
+                    ..params
+                },
+            ),
+            (
+                "nu = theta^2 / 2",
+                lattice.clone(),
+                2,
+                AldParams {
+                    nu: 0.5 * t * t,
+                    ..params
+                },
+            ),
+        ] {
+            assert!(!keeps_every_point(&groups, d, &p), "{case}");
+        }
+        let close: Vec<Vec<f64>> = points(200, 3).into_iter().map(|(_, x)| x).collect();
+        let mut scan = Ald::new(3, 1, &params).unwrap();
+        assert!(
+            scan.offer_all(0, &close).unwrap() < close.len(),
+            "the scan drops points"
+        );
+        assert!(!keeps_every_point(&[close], 3, &params));
     }
 
     /// `ald_pairs` (each action's points together) against one offer at a time in the order

@@ -635,19 +635,47 @@ fn kernels_of_fixed_dim<const D: usize, const L: usize>(
     f: &mut impl FnMut(usize, usize, f64),
 ) {
     let xs: [[f64; D]; L] = std::array::from_fn(|l| std::array::from_fn(|i| xs[l][i]));
-    for (k, c) in coords.chunks_exact(D).enumerate() {
+    let distance = |x: &[f64; D], c: &[f64]| {
+        let mut d2 = 0.0;
+        for i in 0..D {
+            let t = x[i] - c[i];
+            d2 += t * t;
+        }
+        d2
+    };
+    // a block of centres at a time: their distances without a branch, then the ones within
+    // reach, in order (one hard-to-predict branch per block, not per centre)
+    let blocks = coords.chunks_exact(D * KERNEL_BLOCK);
+    let tail = blocks.remainder();
+    let mut k0 = 0;
+    for block in blocks {
         for (l, x) in xs.iter().enumerate() {
-            let mut d2 = 0.0;
-            for i in 0..D {
-                let t = x[i] - c[i];
-                d2 += t * t;
+            let d2: [f64; KERNEL_BLOCK] =
+                std::array::from_fn(|j| distance(x, &block[j * D..(j + 1) * D]));
+            let mut near = 0u32;
+            for (j, &v) in d2.iter().enumerate() {
+                near |= u32::from(v <= r2) << j;
             }
+            while near != 0 {
+                let j = near.trailing_zeros() as usize;
+                near &= near - 1;
+                f(l, k0 + j, neg_exp(d2[j], table));
+            }
+        }
+        k0 += KERNEL_BLOCK;
+    }
+    for (k, c) in tail.chunks_exact(D).enumerate() {
+        for (l, x) in xs.iter().enumerate() {
+            let d2 = distance(x, c);
             if d2 <= r2 {
-                f(l, k, neg_exp(d2, table));
+                f(l, k0 + k, neg_exp(d2, table));
             }
         }
     }
 }
+
+/// The centres whose distances [`kernels_of_fixed_dim`] computes together.
+const KERNEL_BLOCK: usize = 8;
 
 /// The number of states [`GaussianPairs::dots_all`] scores at once.
 const DOT_LANES: usize = 4;
@@ -856,7 +884,8 @@ mod tests {
         // cutoff: the same entries as exp(-||x - c||^2) summed coordinate by coordinate
         for d in 1..=7 {
             let mut dict = Dictionary::new(d, 1, 1e-12).unwrap();
-            let centres: Vec<Vec<f64>> = (0..40)
+            // 43 centres: blocks of 8 and a tail
+            let centres: Vec<Vec<f64>> = (0..43)
                 .map(|j| {
                     (0..d)
                         .map(|i| ((j * 7 + i * 3) % 11) as f64 * 0.75)

@@ -81,6 +81,64 @@ struct Row {
     mu: Vec<(usize, f64)>,
 }
 
+/// The largest `N_E x dim` for which [`ScirlProblem::new`] sums the feature expectations of
+/// each expert pair in a dense row (32 MB of rows); larger problems use a map per pair.
+const DENSE_SUMS_MAX: usize = 1 << 22;
+
+/// The sum of the discounted feature sums `acc` over the visits of one expert pair, by feature:
+/// a dense row, or a map of the features touched. Both add the same terms in the same order
+/// from `0.0`, so they hold the same sums bit for bit.
+enum PairSums {
+    Dense(Vec<f64>),
+    Sparse(HashMap<usize, f64>),
+}
+
+impl PairSums {
+    fn new(dense: bool, dim: usize) -> Self {
+        if dense {
+            PairSums::Dense(vec![0.0; dim])
+        } else {
+            PairSums::Sparse(HashMap::new())
+        }
+    }
+
+    /// Add `acc[i]` for every feature `i` of `touched`.
+    fn add(&mut self, touched: &[usize], acc: &[f64]) {
+        match self {
+            PairSums::Dense(row) => {
+                for &i in touched {
+                    row[i] += acc[i];
+                }
+            }
+            PairSums::Sparse(map) => {
+                for &i in touched {
+                    *map.entry(i).or_insert(0.0) += acc[i];
+                }
+            }
+        }
+    }
+
+    /// The sums over `count` visits, as sparse entries in increasing feature, zeros dropped
+    /// (a feature never touched is a zero in the row and absent from the map).
+    fn mean(self, count: f64) -> Vec<(usize, f64)> {
+        let mut mu: Vec<(usize, f64)> = match self {
+            PairSums::Dense(row) => row
+                .into_iter()
+                .enumerate()
+                .map(|(i, v)| (i, v / count))
+                .filter(|e| e.1 != 0.0)
+                .collect(),
+            PairSums::Sparse(map) => map
+                .into_iter()
+                .map(|(i, v)| (i, v / count))
+                .filter(|e| e.1 != 0.0)
+                .collect(),
+        };
+        mu.sort_by_key(|e| e.0);
+        mu
+    }
+}
+
 /// SCIRL's classification problem: the expert feature expectations and the objective.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScirlProblem {
@@ -93,6 +151,16 @@ pub struct ScirlProblem {
 impl ScirlProblem {
     /// The problem of the expert transitions `expert` with reward features `psi`.
     pub fn new(psi: &dyn StateFeatures, task: &Task<'_>, expert: &[Transition]) -> Result<Self> {
+        Self::build(psi, task, expert, DENSE_SUMS_MAX)
+    }
+
+    /// [`new`](Self::new), with dense sums up to `dense_max` entries.
+    fn build(
+        psi: &dyn StateFeatures,
+        task: &Task<'_>,
+        expert: &[Transition],
+        dense_max: usize,
+    ) -> Result<Self> {
         if expert.is_empty() {
             return Err(DataError::Empty("the expert dataset D_E".into()).into());
         }
@@ -105,7 +173,9 @@ impl ScirlProblem {
         let mut touched: Vec<usize> = Vec::new();
         let mut is_touched = vec![false; dim];
         let mut buf = Vec::new();
-        let mut sums: Vec<(usize, usize, usize, HashMap<usize, f64>)> = Vec::new();
+        // a dense row per pair while every pair's row fits in the cap
+        let dense = expert.len().saturating_mul(dim) <= dense_max;
+        let mut sums: Vec<(usize, usize, usize, PairSums)> = Vec::new();
         let mut index: HashMap<(usize, usize), usize> = HashMap::new();
         for traj in trajectories(expert) {
             for t in traj.iter().rev() {
@@ -129,14 +199,12 @@ impl ScirlProblem {
                     }
                 }
                 let k = *index.entry((t.state, t.action)).or_insert_with(|| {
-                    sums.push((t.state, t.action, 0, HashMap::new()));
+                    sums.push((t.state, t.action, 0, PairSums::new(dense, dim)));
                     sums.len() - 1
                 });
                 let entry = &mut sums[k];
                 entry.2 += 1;
-                for &i in &touched {
-                    *entry.3.entry(i).or_insert(0.0) += acc[i];
-                }
+                entry.3.add(&touched, &acc);
             }
             for &i in &touched {
                 acc[i] = 0.0;
@@ -149,17 +217,11 @@ impl ScirlProblem {
             .into_iter()
             .map(|(state, action, count, sum)| {
                 let c = count as f64;
-                let mut mu: Vec<(usize, f64)> = sum
-                    .into_iter()
-                    .map(|(i, v)| (i, v / c))
-                    .filter(|e| e.1 != 0.0)
-                    .collect();
-                mu.sort_by_key(|e| e.0);
                 Row {
                     state,
                     action,
                     weight: c / n,
-                    mu,
+                    mu: sum.mean(c),
                 }
             })
             .collect();
@@ -267,5 +329,54 @@ impl Irl for Scirl {
         let problem = ScirlProblem::new(&*psi, task, demos.expert())?;
         let (theta, _) = problem.minimise(self.iterations, self.step);
         Ok(Box::new(StateReward { psi, theta }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::baselines::ald::{AldParams, ald_states};
+    use crate::data::sample_trajectories;
+    use crate::env::{Garnet, GarnetParams};
+    use crate::policy::UniformPolicy;
+    use crate::rng::seeded;
+
+    /// The feature expectations summed in dense rows against maps, bit for bit, on Gaussian
+    /// features of a Garnet (an expert trajectory that revisits pairs, so that sums of several
+    /// visits are averaged), and their objective and subgradient.
+    #[test]
+    fn dense_and_sparse_sums_give_the_same_expectations_bit_for_bit() {
+        let params = GarnetParams::default().dims(2).sizes(vec![5, 4]).actions(3);
+        let garnet = Garnet::new(&params, 4).unwrap();
+        let mdp = garnet.sparse();
+        let task = Task::new(mdp);
+        let mut rng = seeded(8);
+        let pi = UniformPolicy { num_actions: 3 };
+        let expert = sample_trajectories(mdp, &pi, 3, 40, 0, &mut rng);
+        let demos = Demonstrations::new(expert.clone(), vec![]).unwrap();
+        let psi = ald_states(mdp.features().view(), &demos, &AldParams::default()).unwrap();
+        let dense = ScirlProblem::build(&psi, &task, &expert, usize::MAX).unwrap();
+        let sparse = ScirlProblem::build(&psi, &task, &expert, 0).unwrap();
+        assert!(
+            dense.rows.len() < expert.len(),
+            "some pairs are visited more than once"
+        );
+        assert_eq!(dense.rows.len(), sparse.rows.len());
+        for (d, s) in dense.rows.iter().zip(&sparse.rows) {
+            assert_eq!((d.state, d.action), (s.state, s.action));
+            assert_eq!(d.weight.to_bits(), s.weight.to_bits());
+            let bits = |mu: &[(usize, f64)]| -> Vec<(usize, u64)> {
+                mu.iter().map(|&(i, v)| (i, v.to_bits())).collect()
+            };
+            assert_eq!(bits(&d.mu), bits(&s.mu), "pair ({}, {})", d.state, d.action);
+            assert!(!d.mu.is_empty() && d.mu.windows(2).all(|w| w[0].0 < w[1].0));
+        }
+        let theta: Vec<f64> = (0..dense.dim()).map(|i| (i as f64 * 0.37).sin()).collect();
+        assert_eq!(
+            dense.objective(&theta).to_bits(),
+            sparse.objective(&theta).to_bits()
+        );
+        // the default cap takes the dense rows here
+        assert_eq!(ScirlProblem::new(&psi, &task, &expert).unwrap(), dense);
     }
 }

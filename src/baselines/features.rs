@@ -42,6 +42,15 @@ pub trait Features: Send + Sync + Debug {
     /// once. `features` are the state's features.
     fn phi(&self, state: usize, features: &[f64], action: usize, out: &mut Vec<(usize, f64)>);
 
+    /// `weights . phi(state, action)`, summed as [`sparse_dot`] of [`phi`](Self::phi) sums it
+    /// (the default does exactly that; a map may compute the same sum without building the
+    /// entries). `weights` has [`dim`](Self::dim) entries.
+    fn dot(&self, state: usize, features: &[f64], action: usize, weights: &[f64]) -> f64 {
+        let mut buf = Vec::new();
+        self.phi(state, features, action, &mut buf);
+        sparse_dot(&buf, weights)
+    }
+
     /// `out[a] = weights . phi(state, a)` for every action `a < out.len()`, each summed as
     /// [`sparse_dot`] of [`phi`](Self::phi) sums it (the default does exactly that; a map may
     /// compute the same sums without building the entries). `weights` has [`dim`](Self::dim)
@@ -86,6 +95,15 @@ pub trait StateFeatures: Send + Sync + Debug {
 
     /// Append the non-zero entries of `psi(state)` to `out`, each index `< dim()` at most once.
     fn psi(&self, state: usize, features: &[f64], out: &mut Vec<(usize, f64)>);
+
+    /// `weights . psi(state)`, summed as [`sparse_dot`] of [`psi`](Self::psi) sums it (the
+    /// default does exactly that; a map may compute the same sum without building the
+    /// entries). `weights` has [`dim`](Self::dim) entries.
+    fn dot(&self, state: usize, features: &[f64], weights: &[f64]) -> f64 {
+        let mut buf = Vec::new();
+        self.psi(state, features, &mut buf);
+        sparse_dot(&buf, weights)
+    }
 
     /// `Ok(())` when the map can be applied to a task of these sizes, else what disagrees.
     fn check(&self, num_states: usize, feature_dim: usize) -> Result<(), String>;
@@ -710,10 +728,14 @@ impl Features for GaussianPairs {
     fn phi(&self, _: usize, features: &[f64], action: usize, out: &mut Vec<(usize, f64)>) {
         self.dictionary.features_of(action, features, out);
     }
-    fn dots(&self, _: usize, features: &[f64], weights: &[f64], out: &mut [f64]) {
+    fn dot(&self, _: usize, features: &[f64], action: usize, weights: &[f64]) -> f64 {
+        let offset = self.dictionary.group_offset(action);
+        self.dictionary
+            .group_dot(action, features, &weights[offset..])
+    }
+    fn dots(&self, s: usize, features: &[f64], weights: &[f64], out: &mut [f64]) {
         for (a, o) in out.iter_mut().enumerate() {
-            let offset = self.dictionary.group_offset(a);
-            *o = self.dictionary.group_dot(a, features, &weights[offset..]);
+            *o = self.dot(s, features, a, weights);
         }
     }
     /// Grid states (every combination of the coordinates' values, in row-major order: the
@@ -800,6 +822,9 @@ impl StateFeatures for GaussianStates {
     }
     fn psi(&self, _: usize, features: &[f64], out: &mut Vec<(usize, f64)>) {
         self.dictionary.features_of(0, features, out);
+    }
+    fn dot(&self, _: usize, features: &[f64], weights: &[f64]) -> f64 {
+        self.dictionary.group_dot(0, features, weights)
     }
     fn check(&self, _: usize, feature_dim: usize) -> Result<(), String> {
         if self.dictionary.num_groups() != 1 {
@@ -989,6 +1014,33 @@ mod tests {
                         "d = {d}, x = {x:?}, a = {a}"
                     );
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn gaussian_state_dots_are_the_sparse_dots_of_psi_bit_for_bit() {
+        // `StateFeatures::dot` of Gaussian states (no entries built) against the default
+        // method (psi, then sparse_dot), at points near some centres and far from all
+        for d in [2, 4] {
+            let mut dict = Dictionary::new(d, 1, 1e-12).unwrap();
+            for j in 0..30 {
+                let c: Vec<f64> = (0..d).map(|i| ((j * 5 + i * 3) % 7) as f64).collect();
+                dict.push(0, &c).unwrap();
+            }
+            let psi = GaussianStates { dictionary: dict };
+            let weights: Vec<f64> = (0..30usize)
+                .map(|j| match j % 4 {
+                    0 => -0.0,
+                    k => (k as f64 - 1.6) * 1.7f64.powi(j as i32 % 5),
+                })
+                .collect();
+            for x in [vec![0.0; d], vec![2.5; d], vec![40.0; d]] {
+                let mut entries = Vec::new();
+                psi.psi(0, &x, &mut entries);
+                let expected = sparse_dot(&entries, &weights);
+                let got = psi.dot(0, &x, &weights);
+                assert_eq!(got.to_bits(), expected.to_bits(), "d = {d}, x = {x:?}");
             }
         }
     }

@@ -11,7 +11,7 @@ use std::fmt::Debug;
 use rand::RngCore;
 use serde_json::Value;
 
-use super::features::{Features, StateFeatures, sparse_dot};
+use super::features::{Features, StateFeatures};
 use super::lspi::{Lspi, Sample};
 use super::{FeatureSpec, LinearScorer};
 use crate::data::{Demonstrations, Transition};
@@ -57,9 +57,7 @@ pub struct StateReward {
 
 impl Reward for StateReward {
     fn reward(&self, state: usize, features: &[f64], _action: usize) -> f64 {
-        let mut buf = Vec::new();
-        self.psi.psi(state, features, &mut buf);
-        sparse_dot(&buf, &self.theta)
+        self.psi.dot(state, features, &self.theta)
     }
 }
 
@@ -74,9 +72,7 @@ pub struct PairReward {
 
 impl Reward for PairReward {
     fn reward(&self, state: usize, features: &[f64], action: usize) -> f64 {
-        let mut buf = Vec::new();
-        self.phi.phi(state, features, action, &mut buf);
-        sparse_dot(&buf, &self.theta)
+        self.phi.dot(state, features, action, &self.theta)
     }
     fn into_pair_features(self: Box<Self>) -> Option<Box<dyn Features>> {
         Some(self.phi)

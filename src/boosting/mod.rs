@@ -44,6 +44,12 @@
 //!   target `+-1`, the value a classifier would give it, so the same `xi_i` moves `q` there by
 //!   about `xi_i` either way.
 //!
+//! Every round's rows lie on the data points: the booster asks the learner for one
+//! [`RoundFitter`](crate::learners::RoundFitter) per fit
+//! ([`WeakLearner::round_fitter`]), which fits each round's [`PointRows`] (the built-in trees
+//! encode the points' features once; any other learner gets each round's features gathered,
+//! as [`WeakLearner::fit`] needs them).
+//!
 //! ## Tie rules and caching
 //! Every argmax (`a*_i`, `b*_j`, the final policy) breaks ties to the lowest action index
 //! ([`argmax_lowest`](crate::solve::argmax_lowest)), and `sgn(0) = 0`: at `q_0 = 0` every
@@ -83,12 +89,11 @@ pub use objective::{
 pub use regularizer::{NoRegularizer, Regularizer, RewardSparsity, sign};
 pub use steps::{Constant, Harmonic, PowerDecay, StepSize};
 
-use ndarray::ArrayView2;
 use rand::RngCore;
 use serde::{Deserialize, Serialize};
 
 use crate::data::{DataError, Demonstrations};
-use crate::learners::{LearnerError, Rows, WeakLearner, WeakModel};
+use crate::learners::{LearnerError, PointRows, WeakLearner, WeakModel};
 use crate::mdp::Task;
 use crate::params::{ParamError, ParamGuard};
 
@@ -440,7 +445,9 @@ where
         observer.start(&stats);
 
         let mut terms: Vec<(f64, Box<dyn WeakModel>)> = Vec::with_capacity(self.params.rounds);
-        let (mut features, mut actions, mut targets, mut weights) =
+        // Every round's rows lie on the data points: the learner may prepare them once.
+        let mut fitter = self.learner.round_fitter(points.feature_rows());
+        let (mut point, mut actions, mut targets, mut weights) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let mut k_all = vec![0.0; np * na];
         for round in 0..self.params.rounds {
@@ -448,7 +455,7 @@ where
             if !(step.is_finite() && step > 0.0) {
                 return Err(BoostError::Step { round, step });
             }
-            features.clear();
+            point.clear();
             actions.clear();
             targets.clear();
             weights.clear();
@@ -460,15 +467,14 @@ where
             }
             if literal {
                 for (p, a, g) in grad.masses() {
-                    // (An element loop: a `memcpy` call per row of a few features costs more.)
-                    features.extend(points.features(p).iter().copied());
+                    point.push(p);
                     actions.push(a);
                     targets.push(sign(g));
                     weights.push(ne * g.abs());
                 }
             } else {
                 for (p, a, g) in grad.rows() {
-                    features.extend_from_slice(points.features(p));
+                    point.push(p);
                     actions.push(a);
                     if classifier {
                         targets.push(sign(g));
@@ -479,16 +485,14 @@ where
                     }
                 }
             }
-            let rows = Rows {
-                features: ArrayView2::from_shape((actions.len(), dim), &features)
-                    .expect("rows x dim features"),
+            let rows = PointRows {
+                point: &point,
                 actions: &actions,
                 num_actions: na,
                 targets: &targets,
                 weights: &weights,
             };
-            let model = self
-                .learner
+            let model = fitter
                 .fit(&rows, rng)
                 .map_err(|source| BoostError::Learner { round, source })?;
             // Every point at once: the trees walk their rows down together.

@@ -8,7 +8,7 @@ use rand::Rng;
 
 use super::*;
 use crate::data::Transition;
-use crate::learners::{ClassificationTree, TabularLearner, TabularModel};
+use crate::learners::{ClassificationTree, Rows, TabularLearner, TabularModel};
 use crate::mdp::{Duplicates, SparseMdp, SparseMdpBuilder};
 use crate::rng::seeded;
 
@@ -24,6 +24,17 @@ fn t(trajectory: usize, step: usize, state: usize, action: usize, next_state: us
 
 /// `ns` states, `na` actions, random successors (1 to 3 of them), zero reward, index features.
 fn random_mdp(ns: usize, na: usize, gamma: f64, seed: u64) -> SparseMdp {
+    random_mdp_with(ns, na, gamma, seed, None)
+}
+
+/// [`random_mdp`] with these features (`None`: index features).
+fn random_mdp_with(
+    ns: usize,
+    na: usize,
+    gamma: f64,
+    seed: u64,
+    features: Option<ndarray::Array2<f64>>,
+) -> SparseMdp {
     let mut rng = seeded(seed);
     let mut b = SparseMdpBuilder::new(ns, na, gamma, Duplicates::Merge).unwrap();
     for _ in 0..ns * na {
@@ -33,7 +44,7 @@ fn random_mdp(ns: usize, na: usize, gamma: f64, seed: u64) -> SparseMdp {
             .collect();
         b.push(0.0, &succ).unwrap();
     }
-    b.finish(None).unwrap()
+    b.finish(features).unwrap()
 }
 
 /// Cells `(state, action, weight)` of a subgradient, in state order.
@@ -724,4 +735,124 @@ fn the_literal_training_set_has_one_row_per_point_mass() {
         ]
     );
     assert_eq!(merged[0].1, 1);
+}
+
+/// `L` with the default [`WeakLearner::round_fitter`]: every round's features gathered and
+/// passed to `fit`, the path a learner that implements `fit` alone takes.
+#[derive(Debug)]
+struct GatherEachRound<L>(L);
+
+impl<L: WeakLearner> WeakLearner for GatherEachRound<L> {
+    type Model = L::Model;
+    fn is_classifier(&self) -> bool {
+        self.0.is_classifier()
+    }
+    fn fit(&self, rows: &Rows<'_>, rng: &mut dyn rand::RngCore) -> Result<L::Model, LearnerError> {
+        self.0.fit(rows, rng)
+    }
+}
+
+/// Fits of `learner` through its own round fitter and through [`GatherEachRound`] on one
+/// dataset: the same ensembles (every tree, saved byte for byte), the same objective after
+/// every round and the same scores over every state, bit for bit.
+fn assert_rounds_fit_as_gathered<L: WeakLearner + Clone>(
+    learner: &L,
+    task: &Task<'_>,
+    demos: &Demonstrations,
+    merge: bool,
+    what: &str,
+) {
+    let fit = |booster: &Booster<_>| {
+        let mut history = History::default();
+        let ens = booster
+            .clone()
+            .merge_points(merge)
+            .rounds(15)
+            .fit_observed(task, demos, &mut seeded(0), &mut history)
+            .unwrap();
+        (ens, history)
+    };
+    let (fast, fast_history) = fit(&Booster::new(learner.clone()));
+    let (slow, slow_history) = {
+        let booster = Booster::new(GatherEachRound(learner.clone())).merge_points(merge);
+        let mut history = History::default();
+        let ens = booster
+            .rounds(15)
+            .fit_observed(task, demos, &mut seeded(0), &mut history)
+            .unwrap();
+        (ens, history)
+    };
+    assert_eq!(fast.len(), slow.len(), "{what}");
+    for (i, ((s1, m1), (s2, m2))) in fast.terms().iter().zip(slow.terms()).enumerate() {
+        assert_eq!(s1.to_bits(), s2.to_bits(), "{what}: step {i}");
+        assert_eq!(
+            serde_json::to_string(m1).unwrap(),
+            serde_json::to_string(m2).unwrap(),
+            "{what}: tree {i}"
+        );
+    }
+    assert_eq!(
+        serde_json::to_string(&fast).unwrap(),
+        serde_json::to_string(&slow).unwrap(),
+        "{what}"
+    );
+    assert_eq!(fast_history, slow_history, "{what}");
+    let bits = |v: Vec<f64>| v.into_iter().map(f64::to_bits).collect::<Vec<_>>();
+    assert_eq!(bits(fast.scores(task)), bits(slow.scores(task)), "{what}");
+}
+
+#[test]
+fn tree_round_fitters_fit_the_gathered_rows_bit_for_bit() {
+    use crate::learners::{ActionEncoding, Criterion, RegressionTree, Stump};
+    // The Highway (small integer features), a random MDP whose features mix both zeros, reals,
+    // a wide integer range and a constant, and random data: every tree learner, both training
+    // sets, with and without the reward term.
+    let highway = crate::env::Highway::new(0.9).unwrap().sparse();
+    let (ns, na) = (60, 4);
+    let mut rng = seeded(21);
+    let features = ndarray::Array2::from_shape_fn((ns, 4), |(_, f)| match f {
+        0 => [-0.0, 0.0, 0.5, -1.25, 2.0][rng.random_range(0..5)],
+        1 => (rng.random_range(-200i64..200) * 3) as f64,
+        2 => rng.random_range(-1.0..1.0),
+        _ => 1.0,
+    });
+    let mixed = random_mdp_with(ns, na, 0.9, 22, Some(features));
+    for (name, mdp) in [("highway", &highway), ("mixed", &mixed)] {
+        let task = Task::new(mdp);
+        let (ns, na) = (task.num_states(), task.num_actions());
+        let mut rng = seeded(23);
+        let transitions: Vec<_> = (0..400)
+            .map(|k| {
+                let s = rng.random_range(0..ns);
+                let a = rng.random_range(0..na);
+                t(
+                    k / 10,
+                    k % 10,
+                    s,
+                    a,
+                    crate::mdp::Mdp::sample_next(mdp, s, a, &mut rng),
+                )
+            })
+            .collect();
+        let (de, rest) = transitions.split_at(80);
+        let demos = Demonstrations::new(de.to_vec(), rest.to_vec()).unwrap();
+        let expert_only = Demonstrations::new(de.to_vec(), vec![]).unwrap();
+        for merge in [false, true] {
+            let what = |l: &str| format!("{name}, {l}, merge {merge}");
+            let tree = ClassificationTree::default();
+            assert_rounds_fit_as_gathered(&tree, &task, &demos, merge, &what("tree"));
+            assert_rounds_fit_as_gathered(&tree, &task, &expert_only, merge, &what("D_E"));
+            let small = tree
+                .with_min_samples_split(2)
+                .with_criterion(Criterion::Entropy);
+            assert_rounds_fit_as_gathered(&small, &task, &demos, merge, &what("entropy"));
+            let onehot = tree.with_action_encoding(ActionEncoding::Onehot);
+            assert_rounds_fit_as_gathered(&onehot, &task, &demos, merge, &what("one-hot"));
+            let regression = RegressionTree::default().with_max_depth(Some(6));
+            assert_rounds_fit_as_gathered(&regression, &task, &demos, merge, &what("regression"));
+            for stump in [Stump::default(), Stump::regressor()] {
+                assert_rounds_fit_as_gathered(&stump, &task, &demos, merge, &what("stump"));
+            }
+        }
+    }
 }

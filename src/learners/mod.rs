@@ -162,13 +162,13 @@ impl Rows<'_> {
         // A bulk pass first (the common case: everything valid); the row-by-row pass below only
         // runs to name the first bad row.
         let features_ok = match self.features.as_slice() {
-            Some(flat) => flat.iter().all(|v| v.is_finite()),
+            Some(flat) => all_finite(flat),
             None => self.features.iter().all(|v| v.is_finite()),
         };
         let all_ok = features_ok
-            && self.actions.iter().all(|&a| a < self.num_actions)
-            && self.targets.iter().all(|t| t.is_finite())
-            && self.weights.iter().all(|&w| w.is_finite() && w >= 0.0);
+            && all_below(self.actions, self.num_actions)
+            && all_finite(self.targets)
+            && weights_ok(self.weights);
         if !all_ok {
             for i in 0..n {
                 if self.actions[i] >= self.num_actions {
@@ -210,6 +210,105 @@ impl Rows<'_> {
             return Err(LearnerError::Empty);
         }
         Ok(())
+    }
+}
+
+// The bulk checks: folds without early exits, so that they compile to vector code (a check
+// that passes reads everything anyway).
+
+/// Whether every value is finite.
+fn all_finite(values: &[f64]) -> bool {
+    values.iter().fold(true, |ok, v| ok & v.is_finite())
+}
+
+/// Whether every index is `< bound`.
+fn all_below(indices: &[usize], bound: usize) -> bool {
+    indices.iter().fold(true, |ok, &i| ok & (i < bound))
+}
+
+/// Whether every weight is finite and `>= 0`.
+fn weights_ok(weights: &[f64]) -> bool {
+    weights
+        .iter()
+        .fold(true, |ok, &w| ok & (w.is_finite() & (w >= 0.0)))
+}
+
+/// The training rows of one round of a run whose rows all lie on one fixed set of **points**
+/// (the booster's data points): row `i` has the state features of point `point[i]` (a row of
+/// the points' matrix, which the [`RoundFitter`] of the run holds), action `actions[i]`, target
+/// `targets[i]` and weight `weights[i]`, with the meaning of [`Rows`]. A point may carry any
+/// number of rows, or none.
+#[derive(Debug, Clone, Copy)]
+pub struct PointRows<'a> {
+    /// The point of each row (a row index of the points' matrix).
+    pub point: &'a [usize],
+    /// The action of each row, `< num_actions`.
+    pub actions: &'a [usize],
+    /// The number of actions of the MDP.
+    pub num_actions: usize,
+    /// The target of each row.
+    pub targets: &'a [f64],
+    /// The weight of each row, `>= 0`.
+    pub weights: &'a [f64],
+}
+
+impl<'a> PointRows<'a> {
+    /// The number of rows.
+    pub fn len(&self) -> usize {
+        self.point.len()
+    }
+
+    /// Whether there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.point.is_empty()
+    }
+
+    /// These rows as [`Rows`] over `points`, their features copied into `buf` (one row of
+    /// `points` per training row). Panics if a point index is out of range.
+    pub fn gather<'b>(&self, points: ArrayView2<'_, f64>, buf: &'b mut Vec<f64>) -> Rows<'b>
+    where
+        'a: 'b,
+    {
+        let dim = points.ncols();
+        buf.clear();
+        buf.reserve(self.len() * dim);
+        match points.as_slice() {
+            Some(flat) => {
+                for &p in self.point {
+                    // (An element loop: a `memcpy` call per row of a few features costs more.)
+                    buf.extend(flat[p * dim..(p + 1) * dim].iter().copied());
+                }
+            }
+            None => {
+                for &p in self.point {
+                    buf.extend(points.row(p).iter().copied());
+                }
+            }
+        }
+        Rows {
+            features: ArrayView2::from_shape((self.len(), dim), buf).expect("rows x dim features"),
+            actions: self.actions,
+            num_actions: self.num_actions,
+            targets: self.targets,
+            weights: self.weights,
+        }
+    }
+
+    /// Whether the rows pass [`Rows::validate`] over points with `num_points` rows of finite
+    /// features: lengths agree, every point index is `< num_points`, every action is in range,
+    /// every target is finite, every weight is finite and `>= 0`, and some weight is positive.
+    /// One bulk pass; when it fails, [`gather`](Self::gather) and [`Rows::validate`] name what
+    /// is wrong.
+    pub fn is_valid(&self, num_points: usize) -> bool {
+        let n = self.len();
+        self.actions.len() == n
+            && self.targets.len() == n
+            && self.weights.len() == n
+            && all_below(self.point, num_points)
+            && all_below(self.actions, self.num_actions)
+            && all_finite(self.targets)
+            && weights_ok(self.weights)
+            && self.weights.iter().any(|&w| w > 0.0)
     }
 }
 
@@ -298,4 +397,60 @@ pub trait WeakLearner: Send + Sync + Debug {
         rows: &Rows<'_>,
         rng: &mut dyn rand::RngCore,
     ) -> Result<Self::Model, LearnerError>;
+
+    /// A fitter for the rounds of one run whose rows all lie on `points` (one row of state
+    /// features per point, see [`PointRows`]): the booster makes one per fit, so a learner can
+    /// prepare what depends on the points alone once for every round (the built-in trees encode
+    /// the features as bin codes once).
+    ///
+    /// Each [`RoundFitter::fit`] must return what [`fit`](Self::fit) returns on the same rows
+    /// with their features gathered. The default, [`EachRound`], does exactly that: it gathers
+    /// the features and calls `fit`, so a learner that implements `fit` alone works unchanged.
+    fn round_fitter<'a>(
+        &'a self,
+        points: ArrayView2<'a, f64>,
+    ) -> Box<dyn RoundFitter<Self::Model> + 'a> {
+        Box::new(EachRound::new(self, points))
+    }
+}
+
+/// Fits the rounds of one run on rows over a fixed set of points; made by
+/// [`WeakLearner::round_fitter`], which holds the points.
+pub trait RoundFitter<M> {
+    /// Fit one round's rows: the same model, and the same errors, as the learner's
+    /// [`WeakLearner::fit`] on the rows with their features gathered
+    /// ([`PointRows::gather`]).
+    fn fit(&mut self, rows: &PointRows<'_>, rng: &mut dyn rand::RngCore)
+    -> Result<M, LearnerError>;
+}
+
+/// The default [`RoundFitter`]: each round's features gathered into a buffer (kept from round
+/// to round) and passed to [`WeakLearner::fit`].
+#[derive(Debug)]
+pub struct EachRound<'a, L: ?Sized> {
+    learner: &'a L,
+    points: ArrayView2<'a, f64>,
+    features: Vec<f64>,
+}
+
+impl<'a, L: WeakLearner + ?Sized> EachRound<'a, L> {
+    /// `learner`'s fits on rows over `points`.
+    pub fn new(learner: &'a L, points: ArrayView2<'a, f64>) -> Self {
+        EachRound {
+            learner,
+            points,
+            features: Vec::new(),
+        }
+    }
+}
+
+impl<L: WeakLearner + ?Sized> RoundFitter<L::Model> for EachRound<'_, L> {
+    fn fit(
+        &mut self,
+        rows: &PointRows<'_>,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<L::Model, LearnerError> {
+        let rows = rows.gather(self.points, &mut self.features);
+        self.learner.fit(&rows, rng)
+    }
 }

@@ -17,7 +17,7 @@
 use ndarray::ArrayView2;
 use serde::{Deserialize, Serialize};
 
-use super::cart::{self, Node, Problem, Response, Tree};
+use super::cart::{self, Inputs, Node, Problem, Response, Tree};
 use super::tree_params::{TreeParams, tree_builders};
 use super::{LearnerError, Rows};
 use crate::base::argmax_lowest;
@@ -89,7 +89,7 @@ impl MultiClassTree {
         .validate()?;
         let keep: Vec<usize> = (0..labels.len()).filter(|&i| weights[i] > 0.0).collect();
         let problem = Problem {
-            features,
+            inputs: Inputs::Rows(features),
             actions: None,
             weights,
             rows: keep,

@@ -1785,3 +1785,103 @@ fn a_stump_fixes_its_depth_and_split_size() {
             .is_err()
     );
 }
+
+#[test]
+fn round_fitters_refuse_bad_rows_as_fit_does() {
+    // The trees' round fitters take their fast path on valid rows only; on anything else they
+    // fit the gathered rows, so the error is the one `fit` gives. Zero-weight and zero-target
+    // rows are dropped the same way.
+    let points = Array2::from_shape_vec((3, 2), vec![0.0, 1.0, 2.0, -0.0, 1.5, 4.0]).unwrap();
+    let mut bad_points = points.clone();
+    bad_points[[1, 0]] = f64::NAN;
+    let point = [0, 1, 2, 1, 0, 2, 2];
+    let actions = [0, 1, 1, 0, 2, 1, 0];
+    let targets = [1.0, -1.0, 0.5, 0.0, -2.0, 1.0, -1.0];
+    let weights = [1.0, 0.5, 0.0, 1.0, 2.0, 1.0, 1.0];
+    let rows = PointRows {
+        point: &point,
+        actions: &actions,
+        num_actions: 3,
+        targets: &targets,
+        weights: &weights,
+    };
+    let nan = [1.0, f64::NAN, 0.5, 0.0, -2.0, 1.0, -1.0];
+    let negative = [1.0, 0.5, 0.0, -1.0, 2.0, 1.0, 1.0];
+    let zero = [0.0; 7];
+    let far = [0, 1, 2, 1, 3, 2, 2];
+    let cases = [
+        ("valid", rows),
+        (
+            "nan target",
+            PointRows {
+                targets: &nan,
+                ..rows
+            },
+        ),
+        (
+            "negative weight",
+            PointRows {
+                weights: &negative,
+                ..rows
+            },
+        ),
+        (
+            "no weight",
+            PointRows {
+                weights: &zero,
+                ..rows
+            },
+        ),
+        (
+            "action",
+            PointRows {
+                num_actions: 2,
+                ..rows
+            },
+        ),
+        (
+            "short",
+            PointRows {
+                targets: &targets[1..],
+                ..rows
+            },
+        ),
+        (
+            "point",
+            PointRows {
+                point: &far,
+                ..rows
+            },
+        ),
+    ];
+    let tree = ClassificationTree::default().with_min_samples_split(2);
+    let regression = RegressionTree::default().with_min_samples_split(2);
+    for (name, rows) in cases {
+        let valid = rows.is_valid(points.nrows());
+        assert_eq!(valid, name == "valid", "{name}");
+        for x in [&points, &bad_points] {
+            let what = format!("{name}, finite points {}", x == &points);
+            if name == "point" {
+                // (gather panics on an index out of range: the booster's rows are always in
+                // range; the bulk check refuses them.)
+                continue;
+            }
+            let mut buf = Vec::new();
+            let gathered = rows.gather(x.view(), &mut buf);
+            let expected = tree.fit(&gathered, &mut crate::rng::seeded(0));
+            let got = tree
+                .round_fitter(x.view())
+                .fit(&rows, &mut crate::rng::seeded(0));
+            // (Debug: a NaN in the error is not equal to itself.)
+            assert_eq!(format!("{got:?}"), format!("{expected:?}"), "{what}");
+            let expected = regression.fit(&gathered, &mut crate::rng::seeded(0));
+            let got = regression
+                .round_fitter(x.view())
+                .fit(&rows, &mut crate::rng::seeded(0));
+            assert_eq!(format!("{got:?}"), format!("{expected:?}"), "{what}");
+            if name == "valid" {
+                assert_eq!(got.is_ok(), x == &points, "{what}");
+            }
+        }
+    }
+}

@@ -15,10 +15,10 @@
 use ndarray::{Array2, ArrayView2};
 use serde::{Deserialize, Serialize};
 
-use super::cart::{self, Criterion, Problem, Response, Tree};
+use super::cart::{self, Criterion, Inputs, PointCodes, Problem, Response, Tree};
 use super::encoding::{ActionEncoding, Encoded};
 use super::tree_params::{TreeParams, tree_builders};
-use super::{LearnerError, Rows, WeakLearner, WeakModel};
+use super::{LearnerError, PointRows, RoundFitter, Rows, WeakLearner, WeakModel};
 use crate::params::{ParamError, ParamGuard};
 
 /// The paper's weak learner: a weighted CART classification tree with outputs in `{-1, +1}`.
@@ -56,7 +56,7 @@ fn encoded_problem<'a, 'b: 'a>(
 ) -> Problem<'a> {
     match encoded {
         Some(x) => Problem {
-            features: x.view(),
+            inputs: Inputs::Rows(x.view()),
             actions: None,
             weights: rows.weights,
             rows: keep,
@@ -64,7 +64,7 @@ fn encoded_problem<'a, 'b: 'a>(
         None => {
             debug_assert!(encoding.is_categorical());
             Problem {
-                features: rows.features,
+                inputs: Inputs::Rows(rows.features),
                 actions: Some((rows.actions, rows.num_actions)),
                 weights: rows.weights,
                 rows: keep,
@@ -81,50 +81,131 @@ fn encoding_of(rows: &Rows<'_>, encoding: ActionEncoding) -> Option<Encoded> {
     })
 }
 
-/// Fit a `{-1, +1}` tree on the signs of the targets.
-fn fit_signs(
-    rows: &Rows<'_>,
-    params: &TreeParams,
-) -> Result<(Tree<f64>, Option<Encoded>), LearnerError> {
-    rows.validate()?;
-    let keep: Vec<usize> = (0..rows.len())
-        .filter(|&i| rows.weights[i] > 0.0 && rows.targets[i] != 0.0)
-        .collect();
-    if keep.is_empty() {
-        return Err(LearnerError::Empty);
-    }
-    let labels: Vec<usize> = rows.targets.iter().map(|&t| usize::from(t > 0.0)).collect();
-    let encoded = encoding_of(rows, params.action_encoding);
-    let x = encoded.map(|e| e.rows(rows.features, rows.actions));
-    let problem = encoded_problem(rows, params.action_encoding, &x, keep);
-    let response = Response::Classes {
-        labels: &labels,
-        num_classes: 2,
-        criterion: params.criterion,
-    };
-    let tree = cart::grow(&problem, response, &params.growth(), |s| {
-        if s[1] > s[0] { 1.0 } else { -1.0 }
-    })?;
-    Ok((tree, encoded))
+/// What a weak-learner tree fits: the signs of the targets (a classifier) or their values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Fit {
+    /// A `{-1, +1}` tree on the signs, rows weighted.
+    Signs,
+    /// A regression tree on the values.
+    Values,
 }
 
-/// Fit a regression tree on the targets.
-fn fit_values(
-    rows: &Rows<'_>,
-    params: &TreeParams,
-) -> Result<(Tree<f64>, Option<Encoded>), LearnerError> {
-    rows.validate()?;
-    let keep: Vec<usize> = (0..rows.len()).filter(|&i| rows.weights[i] > 0.0).collect();
-    let encoded = encoding_of(rows, params.action_encoding);
-    let x = encoded.map(|e| e.rows(rows.features, rows.actions));
-    let problem = encoded_problem(rows, params.action_encoding, &x, keep);
-    let tree = cart::grow(
-        &problem,
-        Response::Values(rows.targets),
-        &params.growth(),
-        |s| s[1] / s[0],
-    )?;
-    Ok((tree, encoded))
+impl Fit {
+    /// The rows a tree keeps: positive weight, and a non-zero target for signs.
+    fn keep(self, targets: &[f64], weights: &[f64]) -> Vec<usize> {
+        (0..weights.len())
+            .filter(|&i| weights[i] > 0.0 && (self == Fit::Values || targets[i] != 0.0))
+            .collect()
+    }
+
+    /// Grow the tree on `problem` (its rows kept by [`keep`](Self::keep)), `targets` indexed
+    /// like its arrays.
+    fn grow(
+        self,
+        problem: &Problem<'_>,
+        targets: &[f64],
+        params: &TreeParams,
+    ) -> Result<Tree<f64>, LearnerError> {
+        if problem.rows.is_empty() {
+            return Err(LearnerError::Empty);
+        }
+        match self {
+            Fit::Signs => {
+                let labels: Vec<usize> = targets.iter().map(|&t| usize::from(t > 0.0)).collect();
+                let response = Response::Classes {
+                    labels: &labels,
+                    num_classes: 2,
+                    criterion: params.criterion,
+                };
+                cart::grow(problem, response, &params.growth(), |s| {
+                    if s[1] > s[0] { 1.0 } else { -1.0 }
+                })
+            }
+            Fit::Values => cart::grow(problem, Response::Values(targets), &params.growth(), |s| {
+                s[1] / s[0]
+            }),
+        }
+    }
+
+    /// Fit the tree on `rows`, with its encoding.
+    fn rows(
+        self,
+        rows: &Rows<'_>,
+        params: &TreeParams,
+    ) -> Result<(Tree<f64>, Option<Encoded>), LearnerError> {
+        rows.validate()?;
+        let keep = self.keep(rows.targets, rows.weights);
+        let encoded = encoding_of(rows, params.action_encoding);
+        let x = encoded.map(|e| e.rows(rows.features, rows.actions));
+        let problem = encoded_problem(rows, params.action_encoding, &x, keep);
+        Ok((self.grow(&problem, rows.targets, params)?, encoded))
+    }
+}
+
+/// The [`RoundFitter`] of the tree learners: with the categorical action (the default), the
+/// points' features are encoded once ([`PointCodes`]) and every round's tree grows from those
+/// codes, the same tree bit for bit as [`Fit::rows`] on the gathered rows (the encoding of a
+/// fit depends on the values present among its rows only). With encoded action columns, or on
+/// rows that fail the checks (so that the errors are the same), a round gathers its rows'
+/// features and fits them.
+struct TreeRounds<'a, L> {
+    learner: &'a L,
+    fit: Fit,
+    params: TreeParams,
+    points: ArrayView2<'a, f64>,
+    /// The points' codes, made at the first round (`None` after it: not categorical, or some
+    /// feature is not finite).
+    codes: Option<Option<PointCodes>>,
+    /// The gathered features of a round that takes the general path.
+    features: Vec<f64>,
+}
+
+impl<'a, L: WeakLearner + ParamGuard> TreeRounds<'a, L> {
+    fn new(learner: &'a L, fit: Fit, params: TreeParams, points: ArrayView2<'a, f64>) -> Self {
+        TreeRounds {
+            learner,
+            fit,
+            params,
+            points,
+            codes: None,
+            features: Vec::new(),
+        }
+    }
+}
+
+impl<L: WeakLearner + ParamGuard> RoundFitter<L::Model> for TreeRounds<'_, L>
+where
+    L::Model: Grown,
+{
+    fn fit(
+        &mut self,
+        rows: &PointRows<'_>,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<L::Model, LearnerError> {
+        let (points, params) = (self.points, &self.params);
+        let codes = self.codes.get_or_insert_with(|| {
+            let finite = points.iter().fold(true, |ok, v| ok & v.is_finite());
+            (params.action_encoding.is_categorical() && finite).then(|| PointCodes::new(points))
+        });
+        match codes {
+            Some(codes) if self.learner.check().is_ok() && rows.is_valid(codes.num_points()) => {
+                let problem = Problem {
+                    inputs: Inputs::Points {
+                        codes,
+                        point: rows.point,
+                    },
+                    actions: Some((rows.actions, rows.num_actions)),
+                    weights: rows.weights,
+                    rows: self.fit.keep(rows.targets, rows.weights),
+                };
+                let tree = self.fit.grow(&problem, rows.targets, params)?;
+                Ok(L::Model::grown(tree, None))
+            }
+            _ => self
+                .learner
+                .fit(&rows.gather(points, &mut self.features), rng),
+        }
+    }
 }
 
 impl WeakLearner for ClassificationTree {
@@ -140,8 +221,15 @@ impl WeakLearner for ClassificationTree {
         _rng: &mut dyn rand::RngCore,
     ) -> Result<ClassificationTreeModel, LearnerError> {
         self.check()?;
-        let (tree, encoded) = fit_signs(rows, &self.params)?;
-        Ok(ClassificationTreeModel { tree, encoded })
+        let (tree, encoded) = Fit::Signs.rows(rows, &self.params)?;
+        Ok(ClassificationTreeModel::grown(tree, encoded))
+    }
+
+    fn round_fitter<'a>(
+        &'a self,
+        points: ArrayView2<'a, f64>,
+    ) -> Box<dyn RoundFitter<ClassificationTreeModel> + 'a> {
+        Box::new(TreeRounds::new(self, Fit::Signs, self.params, points))
     }
 }
 
@@ -273,6 +361,12 @@ fn check_sizes(
     }
 }
 
+/// A weak-learner tree model from the tree its learner grew and the encoding it grew it with
+/// (valid by construction: the public constructors check).
+trait Grown {
+    fn grown(tree: Tree<f64>, encoded: Option<Encoded>) -> Self;
+}
+
 /// A fitted weak-learner tree model type: the tree and its encoding, saved under its typetag
 /// name, checked on construction by `$check`.
 macro_rules! tree_model {
@@ -286,6 +380,12 @@ macro_rules! tree_model {
             /// The action's encoding, when not categorical.
             #[serde(default, skip_serializing_if = "Option::is_none")]
             encoded: Option<Encoded>,
+        }
+
+        impl Grown for $model {
+            fn grown(tree: Tree<f64>, encoded: Option<Encoded>) -> Self {
+                $model { tree, encoded }
+            }
         }
 
         impl TryFrom<TreeModelParts> for $model {
@@ -399,8 +499,15 @@ impl WeakLearner for RegressionTree {
         _rng: &mut dyn rand::RngCore,
     ) -> Result<RegressionTreeModel, LearnerError> {
         self.check()?;
-        let (tree, encoded) = fit_values(rows, &self.params)?;
-        Ok(RegressionTreeModel { tree, encoded })
+        let (tree, encoded) = Fit::Values.rows(rows, &self.params)?;
+        Ok(RegressionTreeModel::grown(tree, encoded))
+    }
+
+    fn round_fitter<'a>(
+        &'a self,
+        points: ArrayView2<'a, f64>,
+    ) -> Box<dyn RoundFitter<RegressionTreeModel> + 'a> {
+        Box::new(TreeRounds::new(self, Fit::Values, self.params, points))
     }
 }
 
@@ -481,12 +588,26 @@ impl WeakLearner for Stump {
         _rng: &mut dyn rand::RngCore,
     ) -> Result<StumpModel, LearnerError> {
         self.check()?;
-        let (tree, encoded) = if self.is_classifier() {
-            fit_signs(rows, &self.params)?
+        let (tree, encoded) = self.kind().rows(rows, &self.params)?;
+        Ok(StumpModel::grown(tree, encoded))
+    }
+
+    fn round_fitter<'a>(
+        &'a self,
+        points: ArrayView2<'a, f64>,
+    ) -> Box<dyn RoundFitter<StumpModel> + 'a> {
+        Box::new(TreeRounds::new(self, self.kind(), self.params, points))
+    }
+}
+
+impl Stump {
+    /// What the stump fits.
+    fn kind(&self) -> Fit {
+        if self.is_classifier() {
+            Fit::Signs
         } else {
-            fit_values(rows, &self.params)?
-        };
-        Ok(StumpModel { tree, encoded })
+            Fit::Values
+        }
     }
 }
 

@@ -1,6 +1,8 @@
 //! The encoding of the features as bin codes over their sorted distinct values, once per fit.
 
-use super::grow::{Problem, Workspace};
+use ndarray::ArrayView2;
+
+use super::grow::{Inputs, Problem, Workspace};
 
 /// The encoded inputs of one fit, over the kept rows (local indices `0..m`).
 ///
@@ -33,7 +35,7 @@ pub(super) struct Data {
 impl Data {
     pub(super) fn encode(p: &Problem<'_>, c: usize, ws: &mut Workspace) -> Data {
         let m = p.rows.len();
-        let d = p.features.ncols();
+        let d = p.inputs.num_features();
         let action_column = matches!(p.actions, Some((_, k)) if k >= 2);
         let cols = d + usize::from(action_column);
         let mut cells = std::mem::take(&mut ws.cells);
@@ -45,45 +47,62 @@ impl Data {
         let mut offset = Vec::with_capacity(cols + 1);
         offset.push(0usize);
         let mut values = Vec::with_capacity(d);
-        let column = &mut ws.column;
-        column.clear();
-        column.resize(m, 0.0);
-        let scratch = &mut ws.codes;
-        scratch.clear();
-        scratch.resize(m, 0);
-        for f in 0..d {
-            let start = offset[f];
-            let column_cells = &mut by_column[f * m..(f + 1) * m];
-            let emit = |i: usize, code: u32| {
-                let cell = (start + code as usize * c) as u32;
-                cells[i * cols + f] = cell;
-                column_cells[i] = cell;
-            };
-            let distinct = match p.features.as_slice() {
-                // Row-major features: the integer pass reads the rows directly (no copy of
-                // the column unless it needs sorting).
-                Some(flat) => {
-                    let grid = integer_codes(scratch, p.rows.iter().map(|&r| flat[r * d + f]));
-                    match grid {
-                        Some(grid) => count_grid(scratch, grid, &mut ws.slot, emit),
-                        None => {
-                            for (x, &r) in column.iter_mut().zip(&p.rows) {
-                                *x = flat[r * d + f];
+        match p.inputs {
+            Inputs::Rows(features) => {
+                let column = &mut ws.column;
+                column.clear();
+                column.resize(m, 0.0);
+                let scratch = &mut ws.codes;
+                scratch.clear();
+                scratch.resize(m, 0);
+                for f in 0..d {
+                    let start = offset[f];
+                    let column_cells = &mut by_column[f * m..(f + 1) * m];
+                    let emit = |i: usize, code: u32| {
+                        let cell = (start + code as usize * c) as u32;
+                        cells[i * cols + f] = cell;
+                        column_cells[i] = cell;
+                    };
+                    let distinct = match features.as_slice() {
+                        // Row-major features: the integer pass reads the rows directly (no
+                        // copy of the column unless it needs sorting).
+                        Some(flat) => {
+                            let grid =
+                                integer_codes(scratch, p.rows.iter().map(|&r| flat[r * d + f]));
+                            match grid {
+                                Some(grid) => count_grid(scratch, grid, &mut ws.slot, emit),
+                                None => {
+                                    for (x, &r) in column.iter_mut().zip(&p.rows) {
+                                        *x = flat[r * d + f];
+                                    }
+                                    sort_column(column, emit)
+                                }
                             }
-                            sort_column(column, emit)
                         }
+                        None => {
+                            let source = features.column(f);
+                            for (x, &r) in column.iter_mut().zip(&p.rows) {
+                                *x = source[r];
+                            }
+                            encode_column(column, scratch, &mut ws.slot, emit)
+                        }
+                    };
+                    offset.push(start + distinct.len() * c);
+                    values.push(distinct);
+                }
+            }
+            Inputs::Points { codes, point } => {
+                codes.encode_rows(point, &p.rows, c, ws, &mut offset, &mut values);
+                // Every row's cells are its point's.
+                let point_cells = &ws.point_cells;
+                for (i, &r) in p.rows.iter().enumerate() {
+                    let from = &point_cells[point[r] * d..(point[r] + 1) * d];
+                    cells[i * cols..i * cols + d].copy_from_slice(from);
+                    for (f, &cell) in from.iter().enumerate() {
+                        by_column[f * m + i] = cell;
                     }
                 }
-                None => {
-                    let source = p.features.column(f);
-                    for (x, &r) in column.iter_mut().zip(&p.rows) {
-                        *x = source[r];
-                    }
-                    encode_column(column, scratch, &mut ws.slot, emit)
-                }
-            };
-            offset.push(start + distinct.len() * c);
-            values.push(distinct);
+            }
         }
         if let (true, Some((actions, k))) = (action_column, p.actions) {
             let start = offset[d];
@@ -120,6 +139,125 @@ impl Data {
     /// The cells of column `f`, by row.
     pub(super) fn column(&self, f: usize) -> &[u32] {
         &self.by_column[f * self.m..(f + 1) * self.m]
+    }
+}
+
+/// The state features of a fixed set of points, encoded once for every fit on rows over them
+/// (the rounds of a boosting run): per feature, the sorted distinct values over all the points,
+/// and each point's index among them.
+///
+/// A fit's encoding depends on the values present among its rows only, so the codes of the
+/// points give it directly ([`Data::encode`] on [`Inputs::Points`]), the same bit for bit as
+/// encoding the rows' features: the values present, in order, merged where they compare equal
+/// (`-0.0` and `0.0`, kept apart here, become one bin of the first present value, as the sort
+/// of [`sort_column`] gives), and `0.0` for that bin when the rows' values take the integer
+/// path of [`integer_codes`] (whose values are the integers' own).
+#[derive(Debug, Clone)]
+pub(crate) struct PointCodes {
+    /// The number of points.
+    n: usize,
+    /// The number of features.
+    d: usize,
+    /// The sorted distinct values of each feature over every point (by bit pattern: `-0.0`
+    /// before and apart from `0.0`).
+    values: Vec<Vec<f64>>,
+    /// `codes[p * d + f]`: point `p`'s index in `values[f]`.
+    codes: Vec<u32>,
+}
+
+impl PointCodes {
+    /// The codes of `points` (one row per point), whose features must be finite.
+    pub(crate) fn new(points: ArrayView2<'_, f64>) -> Self {
+        let (n, d) = points.dim();
+        let mut codes = vec![0; n * d];
+        let mut values = Vec::with_capacity(d);
+        for f in 0..d {
+            let column = points.column(f);
+            let mut distinct = column.to_vec();
+            distinct.sort_unstable_by(f64::total_cmp);
+            distinct.dedup_by(|a, b| a.to_bits() == b.to_bits());
+            for (p, v) in column.iter().enumerate() {
+                codes[p * d + f] = distinct.partition_point(|u| u.total_cmp(v).is_lt()) as u32;
+            }
+            values.push(distinct);
+        }
+        PointCodes {
+            n,
+            d,
+            values,
+            codes,
+        }
+    }
+
+    /// The number of points.
+    pub(crate) fn num_points(&self) -> usize {
+        self.n
+    }
+
+    /// The number of features.
+    pub(crate) fn num_features(&self) -> usize {
+        self.d
+    }
+
+    /// The encoding of the rows `rows` (row `r` on point `point[r]`): each feature's bins
+    /// (their offsets, from `offset`'s last, onto `offset`, their values onto `values`), and
+    /// the cells of every point of the rows in `ws.point_cells[p * d..(p + 1) * d]` (the other
+    /// points' are stale).
+    fn encode_rows(
+        &self,
+        point: &[usize],
+        rows: &[usize],
+        c: usize,
+        ws: &mut Workspace,
+        offset: &mut Vec<usize>,
+        values: &mut Vec<Vec<f64>>,
+    ) {
+        let (n, d, m) = (self.n, self.d, rows.len());
+        let present = &mut ws.present;
+        present.clear();
+        present.resize(n, false);
+        for &r in rows {
+            present[point[r]] = true;
+        }
+        let point_cells = &mut ws.point_cells;
+        point_cells.resize(n * d, 0);
+        let bin = &mut ws.slot;
+        for (f, all) in self.values.iter().enumerate() {
+            // The bin of each value present (u32::MAX: absent).
+            bin.clear();
+            bin.resize(all.len(), u32::MAX);
+            for p in (0..n).filter(|&p| present[p]) {
+                bin[self.codes[p * d + f] as usize] = 0;
+            }
+            let mut distinct: Vec<f64> = Vec::new();
+            let mut integral = true;
+            for (b, &v) in bin.iter_mut().zip(all) {
+                if *b == u32::MAX {
+                    continue;
+                }
+                // `-0.0 == 0.0`: one bin, of the first.
+                if distinct.last() != Some(&v) {
+                    integral &= v as i64 as f64 == v;
+                    distinct.push(v);
+                }
+                *b = distinct.len() as u32 - 1;
+            }
+            // The integer path's test and values (see `integer_codes`, `count_grid`): the rows'
+            // range is the range of the values present, `as i64` being monotone.
+            let (lo, hi) = (distinct[0] as i64, distinct[distinct.len() - 1] as i64);
+            if integral && hi.abs_diff(lo) <= (4 * m + 64) as u64 {
+                for v in &mut distinct {
+                    *v = *v as i64 as f64;
+                }
+            }
+            let start = offset[f];
+            for p in (0..n).filter(|&p| present[p]) {
+                point_cells[p * d + f] =
+                    (start + bin[self.codes[p * d + f] as usize] as usize * c) as u32;
+            }
+            offset.push(start + distinct.len() * c);
+            values.push(distinct);
+        }
     }
 }
 
@@ -196,7 +334,94 @@ fn sort_column(column: &[f64], mut emit: impl FnMut(usize, u32)) -> Vec<f64> {
 
 #[cfg(test)]
 mod tests {
+    use ndarray::Array2;
+    use rand::Rng;
+
     use super::*;
+    use crate::learners::PointRows;
+
+    /// `a` and `b` encode the same bins, cells and values (bit for bit: `-0.0` is not `0.0`).
+    fn assert_same(a: &Data, b: &Data, what: &str) {
+        assert_eq!((a.m, a.d, a.cols, a.c), (b.m, b.d, b.cols, b.c), "{what}");
+        assert_eq!(a.cells, b.cells, "{what}: cells");
+        assert_eq!(a.by_column, b.by_column, "{what}: columns");
+        assert_eq!(a.offset, b.offset, "{what}: offsets");
+        let bits = |d: &Data| -> Vec<Vec<u64>> {
+            d.values
+                .iter()
+                .map(|v| v.iter().map(|x| x.to_bits()).collect())
+                .collect()
+        };
+        assert_eq!(bits(a), bits(b), "{what}: values");
+        assert_eq!(a.num_actions, b.num_actions, "{what}");
+    }
+
+    #[test]
+    fn points_encode_like_their_gathered_rows() {
+        // Every kind of column: a small integer grid with both zeros, a wide integer range
+        // (the integer path for some row sets, the sort for others), reals with both zeros,
+        // and a constant. Many rounds of rows per point set, with repeated points, absent
+        // points and dropped rows (weight 0), on buffers kept from fit to fit.
+        let mut rng = crate::rng::seeded(3);
+        let (mut ws_rows, mut ws_points) = (Workspace::default(), Workspace::default());
+        for case in 0..60 {
+            let n = rng.random_range(1..40);
+            let d = rng.random_range(1..5);
+            let kinds: Vec<usize> = (0..d).map(|_| rng.random_range(0..4)).collect();
+            let points = Array2::from_shape_fn((n, d), |(_, f)| match kinds[f] {
+                0 => [-0.0, 0.0, 1.0, -2.0, 3.0][rng.random_range(0..5)],
+                1 => (rng.random_range(-40i64..40) * 7) as f64,
+                2 => [-0.0, 0.0, 0.25, -1.5, 1e9][rng.random_range(0..5)],
+                _ => 4.0,
+            });
+            let codes = PointCodes::new(points.view());
+            let k = rng.random_range(1..4);
+            for round in 0..8 {
+                let m = rng.random_range(1..4 * n + 2);
+                let point: Vec<usize> = (0..m).map(|_| rng.random_range(0..n)).collect();
+                let actions: Vec<usize> = (0..m).map(|_| rng.random_range(0..k)).collect();
+                let weights: Vec<f64> =
+                    (0..m).map(|_| [0.0, 1.0][rng.random_range(0..2)]).collect();
+                let targets = vec![1.0; m];
+                let keep: Vec<usize> = (0..m).filter(|&i| weights[i] > 0.0).collect();
+                if keep.is_empty() {
+                    continue;
+                }
+                let rows = PointRows {
+                    point: &point,
+                    actions: &actions,
+                    num_actions: k,
+                    targets: &targets,
+                    weights: &weights,
+                };
+                let mut buf = Vec::new();
+                let gathered = rows.gather(points.view(), &mut buf);
+                let problem = |inputs| Problem {
+                    inputs,
+                    actions: Some((&actions, k)),
+                    weights: &weights,
+                    rows: keep.clone(),
+                };
+                let c = 2 + 2 * (round % 2);
+                let a = Data::encode(&problem(Inputs::Rows(gathered.features)), c, &mut ws_rows);
+                let b = Data::encode(
+                    &problem(Inputs::Points {
+                        codes: &codes,
+                        point: &point,
+                    }),
+                    c,
+                    &mut ws_points,
+                );
+                assert_same(
+                    &a,
+                    &b,
+                    &format!("case {case}, round {round}, kinds {kinds:?}"),
+                );
+                a.into_workspace(&mut ws_rows);
+                b.into_workspace(&mut ws_points);
+            }
+        }
+    }
 
     #[test]
     fn columns_encode_to_sorted_distinct_values() {

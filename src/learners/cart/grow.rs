@@ -3,7 +3,7 @@
 
 use ndarray::ArrayView2;
 
-use super::binning::Data;
+use super::binning::{Data, PointCodes};
 use super::criteria::{ClassResp, Many, Resp, Two, ValueResp};
 use super::partition::stable_partition;
 use super::split::{Choice, Scanner, TIE, midpoint};
@@ -24,12 +24,34 @@ pub(crate) enum Response<'a> {
     Values(&'a [f64]),
 }
 
+/// The state features of a [`Problem`]'s rows.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Inputs<'a> {
+    /// One row of features per training row.
+    Rows(ArrayView2<'a, f64>),
+    /// Training row `r` has the features of point `point[r]`, encoded in `codes`.
+    Points {
+        codes: &'a PointCodes,
+        point: &'a [usize],
+    },
+}
+
+impl Inputs<'_> {
+    /// The number of state features.
+    pub(crate) fn num_features(&self) -> usize {
+        match self {
+            Inputs::Rows(x) => x.ncols(),
+            Inputs::Points { codes, .. } => codes.num_features(),
+        }
+    }
+}
+
 /// The inputs of [`grow`]. The caller has validated them (finite features, actions in range,
-/// weights `> 0` on `rows`).
+/// weights `> 0` on `rows`, point indices in range).
 #[derive(Debug, Clone)]
 pub(crate) struct Problem<'a> {
-    /// State features, one row per training row.
-    pub features: ArrayView2<'a, f64>,
+    /// The state features of the training rows.
+    pub inputs: Inputs<'a>,
     /// The action of each row and the number of actions, when the action is an input.
     pub actions: Option<(&'a [usize], usize)>,
     /// The weight of each row.
@@ -56,13 +78,13 @@ pub(crate) fn grow<V: LeafValue>(
         Response::Classes { num_classes, .. } => num_classes.max(2),
         Response::Values(_) => 2,
     };
-    let bins = problem.rows.len() as u128 * problem.features.ncols() as u128
-        + problem.actions.map_or(0, |(_, k)| k) as u128;
+    let d = problem.inputs.num_features();
+    let bins =
+        problem.rows.len() as u128 * d as u128 + problem.actions.map_or(0, |(_, k)| k) as u128;
     if bins * 2 * classes as u128 >= u32::MAX as u128 {
         return Err(LearnerError::Model(format!(
-            "{} rows x {} features is too large for one tree",
+            "{} rows x {d} features is too large for one tree",
             problem.rows.len(),
-            problem.features.ncols()
         )));
     }
     let mut ws = Workspace::take();
@@ -161,6 +183,8 @@ pub(super) struct Workspace {
     pub(super) column: Vec<f64>,
     pub(super) codes: Vec<u32>,
     pub(super) slot: Vec<u32>,
+    pub(super) present: Vec<bool>,
+    pub(super) point_cells: Vec<u32>,
     pub(super) rows: Vec<u32>,
     pub(super) scratch: Vec<u32>,
     pub(super) pool: Vec<Vec<f64>>,
@@ -189,9 +213,11 @@ impl Workspace {
                 + self.by_column.capacity()
                 + self.codes.capacity()
                 + self.slot.capacity()
+                + self.point_cells.capacity()
                 + self.rows.capacity()
                 + self.scratch.capacity())
-            + 8 * self.pool.iter().map(Vec::capacity).sum::<usize>();
+            + 8 * self.pool.iter().map(Vec::capacity).sum::<usize>()
+            + self.present.capacity();
         if bytes <= WORKSPACE_BYTES {
             WORKSPACE.with(|w| w.set(self));
         }

@@ -65,7 +65,10 @@
 //!
 //! # Speed
 //! Features are encoded once per fit as bin codes over their sorted distinct values (a counting
-//! pass for small integer grids, one sort otherwise). A node that may be split has a histogram
+//! pass for small integer grids, one sort otherwise). The rounds of a boosting run, whose rows
+//! all lie on the run's data points, encode the points once (`PointCodes`, through the trees'
+//! [`RoundFitter`](crate::learners::RoundFitter)): a round's bins are then the values present
+//! among its rows, read from its points' codes, the same encoding bit for bit. A node that may be split has a histogram
 //! of its rows per column (each feature, then the action): per bin, the class weights and class
 //! row counts, or the weight, weighted target sum and row count. The smaller child's histogram
 //! is one pass over its rows; the larger child's is the parent's minus the smaller's. Counts
@@ -93,6 +96,7 @@ mod partition;
 mod split;
 mod tree;
 
-pub(crate) use grow::{Problem, Response, grow};
+pub(crate) use binning::PointCodes;
+pub(crate) use grow::{Inputs, Problem, Response, grow};
 pub use params::{Criterion, Growth};
 pub use tree::{LeafValue, Node, Tree};

@@ -93,13 +93,18 @@ impl Data {
             }
             Inputs::Points { codes, point } => {
                 codes.encode_rows(point, &p.rows, c, ws, &mut offset, &mut values);
-                // Every row's cells are its point's.
+                // Every row's cells are its point's (element loops: a `memcpy` call per row of
+                // a few features costs more), then the columns from the rows.
                 let point_cells = &ws.point_cells;
-                for (i, &r) in p.rows.iter().enumerate() {
-                    let from = &point_cells[point[r] * d..(point[r] + 1) * d];
-                    cells[i * cols..i * cols + d].copy_from_slice(from);
-                    for (f, &cell) in from.iter().enumerate() {
-                        by_column[f * m + i] = cell;
+                for (row, &r) in cells.chunks_exact_mut(cols).zip(&p.rows) {
+                    let from = &point_cells[point[r] * d..][..d];
+                    for (to, &cell) in row.iter_mut().zip(from) {
+                        *to = cell;
+                    }
+                }
+                for (f, column) in by_column.chunks_exact_mut(m).take(d).enumerate() {
+                    for (to, row) in column.iter_mut().zip(cells.chunks_exact(cols)) {
+                        *to = row[f];
                     }
                 }
             }

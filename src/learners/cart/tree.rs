@@ -233,48 +233,56 @@ impl<V> Tree<V> {
         num_actions: Option<usize>,
         nodes: Vec<Node<V>>,
     ) -> Self {
-        let flat = nodes
-            .iter()
-            .map(|n| match n {
-                Node::Leaf { .. } => Some(Flat {
+        let flat_node = |n: &Node<V>| match n {
+            Node::Leaf { .. } => Some(Flat {
+                threshold: 0.0,
+                mask: 0,
+                feature: 0,
+                left: 0,
+                right: 0,
+            }),
+            Node::Split {
+                feature,
+                threshold,
+                left,
+                right,
+            } => Some(Flat {
+                threshold: *threshold,
+                mask: 0,
+                feature: *feature as u32,
+                left: *left as u32,
+                right: *right as u32,
+            }),
+            // An empty left set sends every action right: a mask of 0 would read as a
+            // feature split, so such a node (never grown, but buildable) disables the copy.
+            Node::ActionSplit {
+                left_actions,
+                left,
+                right,
+            } => left_actions
+                .iter()
+                .try_fold(0u64, |m, &a| (a < 64).then(|| m | (1 << a)))
+                .filter(|&m| m != 0)
+                .map(|mask| Flat {
                     threshold: 0.0,
-                    mask: 0,
+                    mask,
                     feature: 0,
-                    left: 0,
-                    right: 0,
-                }),
-                Node::Split {
-                    feature,
-                    threshold,
-                    left,
-                    right,
-                } => Some(Flat {
-                    threshold: *threshold,
-                    mask: 0,
-                    feature: *feature as u32,
                     left: *left as u32,
                     right: *right as u32,
                 }),
-                // An empty left set sends every action right: a mask of 0 would read as a
-                // feature split, so such a node (never grown, but buildable) disables the copy.
-                Node::ActionSplit {
-                    left_actions,
-                    left,
-                    right,
-                } => left_actions
-                    .iter()
-                    .try_fold(0u64, |m, &a| (a < 64).then(|| m | (1 << a)))
-                    .filter(|&m| m != 0)
-                    .map(|mask| Flat {
-                        threshold: 0.0,
-                        mask,
-                        feature: 0,
-                        left: *left as u32,
-                        right: *right as u32,
-                    }),
-            })
-            .collect::<Option<Vec<Flat>>>()
-            .filter(|_| nodes.len() <= u32::MAX as usize);
+        };
+        // (A loop into the whole capacity: collecting into an `Option<Vec>` grows the vector
+        // node by node.)
+        let mut flat = (nodes.len() <= u32::MAX as usize).then(|| Vec::with_capacity(nodes.len()));
+        for node in &nodes {
+            match (flat_node(node), &mut flat) {
+                (Some(f), Some(v)) => v.push(f),
+                _ => {
+                    flat = None;
+                    break;
+                }
+            }
+        }
         Tree {
             num_features,
             num_actions,

@@ -158,7 +158,7 @@ impl Grid {
         reach: i64,
         mut f: impl FnMut(usize, i64, usize, i64),
     ) {
-        debug_assert!(reach >= 0 && reach <= LATTICE_MAX);
+        debug_assert!((0..=LATTICE_MAX).contains(&reach));
         self.runs(0, 0, 0, first, centre, reach, &mut f);
     }
 

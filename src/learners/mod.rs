@@ -26,6 +26,12 @@
 //! A new weak learner implements [`WeakLearner`] and its model [`WeakModel`] under its own
 //! typetag name (see `examples/custom_learner.rs`).
 //!
+//! A boosting run fits its rounds through one [`RoundFitter`] per run
+//! ([`WeakLearner::round_fitter`]) on [`PointRows`]: rows that all lie on the run's data
+//! points. The default ([`EachRound`]) gathers each round's features and calls
+//! [`WeakLearner::fit`]; the trees encode the points' features once per run instead, with the
+//! same trees bit for bit.
+//!
 //! ## References
 //! - B. Piot, M. Geist, O. Pietquin. Boosted and reward-regularized classification for
 //!   apprenticeship learning. In *Proc. of AAMAS*, 2014.

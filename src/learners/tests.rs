@@ -1859,8 +1859,8 @@ fn round_fitters_refuse_bad_rows_as_fit_does() {
     for (name, rows) in cases {
         let valid = rows.is_valid(points.nrows());
         assert_eq!(valid, name == "valid", "{name}");
-        for x in [&points, &bad_points] {
-            let what = format!("{name}, finite points {}", x == &points);
+        for (x, finite) in [(&points, true), (&bad_points, false)] {
+            let what = format!("{name}, finite points {finite}");
             if name == "point" {
                 // (gather panics on an index out of range: the booster's rows are always in
                 // range; the bulk check refuses them.)
@@ -1880,7 +1880,7 @@ fn round_fitters_refuse_bad_rows_as_fit_does() {
                 .fit(&rows, &mut crate::rng::seeded(0));
             assert_eq!(format!("{got:?}"), format!("{expected:?}"), "{what}");
             if name == "valid" {
-                assert_eq!(got.is_ok(), x == &points, "{what}");
+                assert_eq!(got.is_ok(), finite, "{what}");
             }
         }
     }

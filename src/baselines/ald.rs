@@ -435,10 +435,11 @@ pub(crate) const LATTICE_MAX_CUTOFF: f64 = 1e-9;
 /// group distinct points of the integer lattice (see the module's docs). `false` says nothing:
 /// the scan decides.
 pub(crate) fn keeps_every_point(groups: &[Vec<Vec<f64>>], d: usize, params: &AldParams) -> bool {
-    if !(1..=LATTICE_MAX_DIM).contains(&d)
-        || !(params.cutoff <= LATTICE_MAX_CUTOFF)
-        || !(params.nu < 0.5 * LATTICE_THETA.powi(d as i32))
-    {
+    // (written so that a NaN parameter is not covered)
+    let covered = (1..=LATTICE_MAX_DIM).contains(&d)
+        && params.cutoff <= LATTICE_MAX_CUTOFF
+        && params.nu < 0.5 * LATTICE_THETA.powi(d as i32);
+    if !covered {
         return false;
     }
     groups.iter().all(|points| {

@@ -126,6 +126,16 @@ pub enum LearnerError {
         /// The number of actions.
         num_actions: usize,
     },
+    /// A point index `>= num_points` in [`PointRows`].
+    #[error("row {row}: point {point} is out of range (there are {num_points} points)")]
+    Point {
+        /// The row.
+        row: usize,
+        /// The point.
+        point: usize,
+        /// The number of points.
+        num_points: usize,
+    },
     /// An invalid learner parameter.
     #[error(transparent)]
     Param(#[from] crate::params::ParamError),
@@ -270,11 +280,23 @@ impl<'a> PointRows<'a> {
     }
 
     /// These rows as [`Rows`] over `points`, their features copied into `buf` (one row of
-    /// `points` per training row). Panics if a point index is out of range.
-    pub fn gather<'b>(&self, points: ArrayView2<'_, f64>, buf: &'b mut Vec<f64>) -> Rows<'b>
+    /// `points` per training row); [`LearnerError::Point`] for a point index out of range.
+    pub fn gather<'b>(
+        &self,
+        points: ArrayView2<'_, f64>,
+        buf: &'b mut Vec<f64>,
+    ) -> Result<Rows<'b>, LearnerError>
     where
         'a: 'b,
     {
+        let num_points = points.nrows();
+        if let Some((row, &point)) = self.point.iter().enumerate().find(|e| *e.1 >= num_points) {
+            return Err(LearnerError::Point {
+                row,
+                point,
+                num_points,
+            });
+        }
         let dim = points.ncols();
         buf.clear();
         buf.reserve(self.len() * dim);
@@ -291,13 +313,13 @@ impl<'a> PointRows<'a> {
                 }
             }
         }
-        Rows {
+        Ok(Rows {
             features: ArrayView2::from_shape((self.len(), dim), buf).expect("rows x dim features"),
             actions: self.actions,
             num_actions: self.num_actions,
             targets: self.targets,
             weights: self.weights,
-        }
+        })
     }
 
     /// Whether the rows pass [`Rows::validate`] over points with `num_points` rows of finite
@@ -456,7 +478,7 @@ impl<L: WeakLearner + ?Sized> RoundFitter<L::Model> for EachRound<'_, L> {
         rows: &PointRows<'_>,
         rng: &mut dyn rand::RngCore,
     ) -> Result<L::Model, LearnerError> {
-        let rows = rows.gather(self.points, &mut self.features);
+        let rows = rows.gather(self.points, &mut self.features)?;
         self.learner.fit(&rows, rng)
     }
 }

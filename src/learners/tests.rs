@@ -1861,13 +1861,29 @@ fn round_fitters_refuse_bad_rows_as_fit_does() {
         assert_eq!(valid, name == "valid", "{name}");
         for (x, finite) in [(&points, true), (&bad_points, false)] {
             let what = format!("{name}, finite points {finite}");
+            let mut buf = Vec::new();
             if name == "point" {
-                // (gather panics on an index out of range: the booster's rows are always in
-                // range; the bulk check refuses them.)
+                // a point out of range: gathering refuses it by name, and so does every fitter
+                let e = rows.gather(x.view(), &mut buf).unwrap_err();
+                assert!(matches!(e, LearnerError::Point { .. }), "{e}");
+                assert!(e.to_string().contains("out of range"), "{e}");
+                for got in [
+                    tree.round_fitter(x.view())
+                        .fit(&rows, &mut crate::rng::seeded(0))
+                        .map(|_| ()),
+                    regression
+                        .round_fitter(x.view())
+                        .fit(&rows, &mut crate::rng::seeded(0))
+                        .map(|_| ()),
+                    EachRound::new(&tree, x.view())
+                        .fit(&rows, &mut crate::rng::seeded(0))
+                        .map(|_| ()),
+                ] {
+                    assert_eq!(got.unwrap_err().to_string(), e.to_string(), "{what}");
+                }
                 continue;
             }
-            let mut buf = Vec::new();
-            let gathered = rows.gather(x.view(), &mut buf);
+            let gathered = rows.gather(x.view(), &mut buf).unwrap();
             let expected = tree.fit(&gathered, &mut crate::rng::seeded(0));
             let got = tree
                 .round_fitter(x.view())

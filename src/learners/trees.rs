@@ -203,7 +203,7 @@ where
             }
             _ => self
                 .learner
-                .fit(&rows.gather(points, &mut self.features), rng),
+                .fit(&rows.gather(points, &mut self.features)?, rng),
         }
     }
 }

@@ -400,7 +400,7 @@ mod tests {
                     weights: &weights,
                 };
                 let mut buf = Vec::new();
-                let gathered = rows.gather(points.view(), &mut buf);
+                let gathered = rows.gather(points.view(), &mut buf).unwrap();
                 let problem = |inputs| Problem {
                     inputs,
                     actions: Some((&actions, k)),

@@ -526,8 +526,8 @@ impl Dictionary {
     }
 
     /// Call `f(l, position in the group, kernel value)` for the centres of `group` within the
-    /// cutoff of each point `xs[l]`: centre by centre in order, and the points in order at each
-    /// centre (so each point sees its centres in order).
+    /// cutoff of each point `xs[l]`: each point sees its centres in order (the calls of
+    /// different points interleave, a block of centres at a time).
     #[inline]
     fn for_each_kernel<const L: usize>(
         &self,
